@@ -1,0 +1,34 @@
+# Two entry points for a fresh machine: `make study` and `make test`.
+# One BLAS thread per process: with the other core busy, threaded OpenBLAS makes the tiny
+# complex products of a mu computation hundreds of times slower; we parallelise over processes.
+export OPENBLAS_NUM_THREADS := 1
+export OMP_NUM_THREADS := 1
+export MKL_NUM_THREADS := 1
+export MPLBACKEND := Agg
+
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+OUT ?= results
+
+.PHONY: study test bench setup clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[test]"
+	touch $@
+
+setup: $(VENV)/.installed
+
+study: setup
+	$(PY) -m experiments.compare --out $(OUT)
+
+test: setup
+	$(PY) -m pytest
+
+bench: setup
+	$(PY) -m benchmarks
+
+clean:
+	rm -rf $(VENV) $(OUT)

@@ -1,0 +1,15 @@
+"""mubounds: certified upper and lower bounds on the structured singular value μ.
+
+Public entry points: :func:`mu_upper`, :func:`mu_lower` (and, for frequency sweeps, :func:`mu_sweep`).
+"""
+
+from .errors import MuError, MuInputError, MuSolverWarning, MuTypeError, UnstableSystemError
+from .structure import Block, BlockStructure, as_structure, complex_scalar, full_block, real_scalar
+from .certificate import Scalings
+from .results import BoundStack, LowerBound, UpperBound
+
+__all__ = [
+    "Block", "BlockStructure", "as_structure", "complex_scalar", "full_block", "real_scalar",
+    "Scalings", "UpperBound", "LowerBound", "BoundStack",
+    "MuError", "MuInputError", "MuTypeError", "MuSolverWarning", "UnstableSystemError",
+]

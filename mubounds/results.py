@@ -1,0 +1,147 @@
+"""Result objects: frozen dataclasses that carry their certificates and can re-check them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Generic, Sequence, TypeVar
+
+import numpy as np
+
+from .certificate import CertificateCheck, Scalings, check_upper_certificate
+from .structure import BlockStructure
+
+
+@dataclass(frozen=True)
+class UpperBound:
+    r"""A certified upper bound ``μ_Δ(M) ≤ value``.
+
+    ``scalings`` satisfy ``Mᴴ P_z M + j(Mᴴ G − Gᴴ M) − value² P_w ⪯ 0``; ``value`` was recomputed from them
+    by an eigenvalue test, never copied from a solver. ``method`` names what produced the scalings
+    (``"lmi"``, ``"osborne"``, ``"perron"``), ``fallback`` says why a weaker method's bound was returned
+    (``None`` when the requested method succeeded), ``iterations`` counts SDP solves (or balancing sweeps).
+    """
+
+    value: float
+    scalings: Scalings
+    method: str
+    structure: BlockStructure
+    matrix: np.ndarray = field(repr=False)
+    certified: bool = True
+    fallback: str | None = None
+    iterations: int = 0
+    solver_status: str = ""
+
+    def verify(self, tol: float = 1e-7) -> CertificateCheck:
+        """Re-check the certificate from the scalings alone (structure, ``P_w ≻ 0``, LMI eigenvalue test)."""
+        return check_upper_certificate(self.matrix, self.structure, self.scalings, self.value, tol)
+
+    @property
+    def dz(self) -> np.ndarray:
+        return self.scalings.dz()
+
+    @property
+    def dw(self) -> np.ndarray:
+        return self.scalings.dw()
+
+
+@dataclass(frozen=True)
+class LowerCheck:
+    """Outcome of re-checking a lower bound from its Δ."""
+
+    ok: bool
+    structured: bool
+    block_norm_error: float
+    singularity: float
+    reason: str = ""
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+
+@dataclass(frozen=True)
+class LowerBound:
+    r"""A lower bound ``μ_Δ(M) ≥ value`` with its witness: a structured ``delta`` (m×p), every block of
+    ``σ̄(Δ_i) ≤ 1/value`` (= for the blocks that matter), and ``I − M Δ`` singular.
+
+    ``value == 0`` means no destabilising Δ was found (``delta`` is then zero). ``singularity`` is
+    ``σ_min(I − MΔ)`` as checked when the result was made.
+    """
+
+    value: float
+    delta: np.ndarray
+    method: str
+    structure: BlockStructure
+    matrix: np.ndarray = field(repr=False)
+    iterations: int = 0
+    singularity: float = 0.0
+    note: str = ""
+
+    def verify(self, tol: float = 1e-6) -> LowerCheck:
+        """Re-check: Δ structured, ``max_i σ̄(Δ_i) ≤ 1/value`` and ``σ_min(I − MΔ) ≤ tol`` (relative)."""
+        return check_lower_witness(self.matrix, self.structure, self.delta, self.value, tol)
+
+
+def check_lower_witness(M: np.ndarray, s: BlockStructure, delta: np.ndarray, value: float,
+                        tol: float = 1e-6) -> LowerCheck:
+    """``value`` is a valid μ lower bound when Δ is structured, ``max_i σ̄(Δ_i) ≤ 1/value`` and I − MΔ is
+    singular; tolerances are relative to the size of the terms."""
+    if value == 0.0:
+        return LowerCheck(True, True, 0.0, float("nan"), "")
+    if not np.isfinite(value) or value < 0:
+        return LowerCheck(False, False, float("nan"), float("nan"), f"invalid value {value!r}")
+    structured = s.contains(delta, tol=1e-8)
+    norms = s.block_norms(delta)
+    err = float(np.max(norms) * value - 1.0)
+    sing = float(np.linalg.svd(np.eye(s.m) - delta @ M, compute_uv=False)[-1])
+    scale = 1.0 + float(np.linalg.norm(M, 2) * np.max(norms))
+    ok = structured and err <= tol and sing <= tol * scale
+    reason = "" if ok else (
+        "Δ does not have the block structure" if not structured
+        else f"max block norm·value − 1 = {err:.3g}" if err > tol
+        else f"σ_min(I − MΔ) = {sing:.3g} is not zero")
+    return LowerCheck(ok, structured, err, sing, reason)
+
+
+T = TypeVar("T", UpperBound, LowerBound)
+
+
+@dataclass(frozen=True)
+class BoundStack(Generic[T]):
+    """Per-frequency-point results of a stack (nw, p, m): ``value`` is the array of bounds, ``points`` the
+    individual results (each with its own certificate)."""
+
+    points: tuple
+
+    @property
+    def value(self) -> np.ndarray:
+        return np.array([pt.value for pt in self.points], dtype=float)
+
+    @property
+    def fallback(self) -> list:
+        """Per point: ``None`` or the reason a fallback bound was returned (upper bounds only)."""
+        return [getattr(pt, "fallback", None) for pt in self.points]
+
+    @property
+    def fallback_points(self) -> np.ndarray:
+        return np.array([i for i, f in enumerate(self.fallback) if f], dtype=int)
+
+    @property
+    def delta(self) -> np.ndarray:
+        """(nw, m, p) worst-case perturbations (lower bounds only)."""
+        return np.array([pt.delta for pt in self.points])
+
+    def verify(self, tol: float | None = None) -> bool:
+        return all(bool(pt.verify() if tol is None else pt.verify(tol)) for pt in self.points)
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def __getitem__(self, i) -> T:
+        return self.points[i]
+
+    def __iter__(self):
+        return iter(self.points)
+
+
+def stack(points: Sequence[T]) -> BoundStack[T]:
+    return BoundStack(tuple(points))
