@@ -7,8 +7,10 @@ from .errors import MuError, MuInputError, MuSolverWarning, MuTypeError, Unstabl
 from .structure import Block, BlockStructure, as_structure, complex_scalar, full_block, real_scalar
 from .certificate import Scalings
 from .results import BoundStack, LowerBound, UpperBound
+from .api import mu_lower, mu_upper
 
 __all__ = [
+    "mu_upper", "mu_lower",
     "Block", "BlockStructure", "as_structure", "complex_scalar", "full_block", "real_scalar",
     "Scalings", "UpperBound", "LowerBound", "BoundStack",
     "MuError", "MuInputError", "MuTypeError", "MuSolverWarning", "UnstableSystemError",

@@ -110,28 +110,40 @@ def lmi_pencil(M: np.ndarray, sc: Scalings) -> tuple[np.ndarray, np.ndarray]:
     return _herm(A), _herm(sc.pw)
 
 
-def bound_from_scalings(M: np.ndarray, sc: Scalings) -> float:
-    r"""The smallest ``β`` certified by the scalings: ``β² = λ_max(A, B)`` of :func:`lmi_pencil`, rounded up.
-
-    Returns ``inf`` if ``P_w`` is not positive definite (no certificate).
-    """
+def _whitened(M: np.ndarray, sc: Scalings) -> np.ndarray:
+    """``C = L⁻¹ A L⁻ᴴ`` with ``B = P_w = L Lᴴ``: the bound is ``λ_max(C)^{1/2}``; raises LinAlgError if
+    ``P_w`` is not positive definite."""
     A, B = lmi_pencil(M, sc)
+    L = np.linalg.cholesky(B)
+    Li = sla.solve_triangular(L, np.eye(B.shape[0]), lower=True)
+    return _herm(Li @ A @ Li.conj().T)
+
+
+def _eig_slack(C: np.ndarray) -> float:
+    """Backward-error allowance of the eigenvalue test: a few ulps of ‖C‖ per dimension."""
+    return 64.0 * C.shape[0] * np.finfo(float).eps * float(np.max(np.abs(C), initial=0.0)) * C.shape[0]
+
+
+def bound_from_scalings(M: np.ndarray, sc: Scalings) -> float:
+    r"""The smallest ``β`` certified by the scalings: ``β² = λ_max(P_w^{-1/2} A P_w^{-1/2})`` with ``A`` from
+    :func:`lmi_pencil`, plus the eigensolver's backward-error allowance, so the bound passes its own
+    re-check. Returns ``inf`` if ``P_w`` is not positive definite (no certificate).
+    """
     try:
-        lam = sla.eigh(A, B, eigvals_only=True, subset_by_index=[A.shape[0] - 1, A.shape[0] - 1])[0]
+        C = _whitened(M, sc)
+        lam = float(np.linalg.eigvalsh(C)[-1])
     except (np.linalg.LinAlgError, ValueError):
         return float("inf")
     if not np.isfinite(lam):
         return float("inf")
-    return float(np.sqrt(max(lam, 0.0))) * (1.0 + ROUND_UP)
+    return float(np.sqrt(max(lam + _eig_slack(C), 0.0))) * (1.0 + ROUND_UP)
 
 
-def lmi_max_eig(M: np.ndarray, sc: Scalings, beta: float) -> float:
-    """λ_max of ``P_w^{-1/2}(A − β² P_w)P_w^{-1/2}``, the normalised LMI residual (≤ 0 when β is certified)."""
-    A, B = lmi_pencil(M, sc)
-    L = np.linalg.cholesky(B)
-    Li = sla.solve_triangular(L, np.eye(B.shape[0]), lower=True)
-    C = _herm(Li @ (A - beta**2 * B) @ Li.conj().T)
-    return float(np.linalg.eigvalsh(C)[-1])
+def lmi_max_eig(M: np.ndarray, sc: Scalings, beta: float) -> tuple[float, float]:
+    """``(λ_max(P_w^{-1/2}(A − β² P_w)P_w^{-1/2}), allowance)``: the normalised LMI residual (≤ 0 when β
+    is certified) and the rounding allowance of that eigenvalue computation."""
+    C = _whitened(M, sc)
+    return float(np.linalg.eigvalsh(C)[-1]) - beta**2, _eig_slack(C)
 
 
 def scalings_commute(s: BlockStructure, sc: Scalings, tol: float = 1e-8) -> tuple[bool, str]:
@@ -192,17 +204,16 @@ class CertificateCheck:
 def check_upper_certificate(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float,
                             tol: float = 1e-7) -> CertificateCheck:
     r"""Independent re-check: scalings structured, ``P_w ≻ 0`` and
-    ``λ_max(P_w^{-1/2}(Mᴴ P_z M + j(Mᴴ G − Gᴴ M) − β² P_w)P_w^{-1/2}) ≤ tol·max(β², 1e-300)``."""
+    ``λ_max(P_w^{-1/2}(Mᴴ P_z M + j(Mᴴ G − Gᴴ M) − β² P_w)P_w^{-1/2}) ≤ tol·β² + ε``, ε the rounding
+    allowance of the eigenvalue computation (a few ulps of the whitened matrix's norm)."""
     ok_s, why = scalings_commute(s, sc)
     if not ok_s:
         return CertificateCheck(False, False, float("nan"), float("nan"), why)
     try:
-        ev = lmi_max_eig(M, sc, beta)
+        ev, slack = lmi_max_eig(M, sc, beta)
     except np.linalg.LinAlgError:
         return CertificateCheck(False, True, float("nan"), float("nan"), "P_w is not positive definite")
     rec = bound_from_scalings(M, sc)
-    # Residual is in units of β² (P_w-normalised); a zero bound must have a non-positive residual up to
-    # rounding of ‖M‖²-sized terms.
-    ref = max(beta**2, 1e-14 * float(np.linalg.norm(M, 2)) ** 2, 1e-300)
-    ok = bool(ev <= tol * ref)
+    # The residual is in units of β² (P_w-normalised); allow the eigensolver's rounding of the terms.
+    ok = bool(ev <= tol * beta**2 + slack)
     return CertificateCheck(ok, True, ev, rec, "" if ok else f"LMI residual {ev:.3g} > 0 at β = {beta:.6g}")

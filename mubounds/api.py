@@ -1,0 +1,162 @@
+r"""Public entry points :func:`mu_upper` and :func:`mu_lower`.
+
+Both take one p×m matrix or an (nw, p, m) stack of frequency points and a block structure (μ-Tools rows or
+:class:`~mubounds.structure.BlockStructure`). For a stack every point is warm-started from its neighbour
+and the result is a :class:`~mubounds.results.BoundStack` whose ``value`` is the array of bounds.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from .balancing import osborne_bound, perron_bound
+from .certificate import Scalings, bound_from_scalings, check_upper_certificate, identity_scalings
+from .errors import MuInputError, MuSolverWarning
+from .lmi import dinkelbach
+from .results import BoundStack, LowerBound, UpperBound, check_lower_witness, stack
+from .structure import as_structure, BlockStructure
+from .validation import as_matrix_stack, check_positive_float, check_positive_int
+
+UPPER_METHODS = ("lmi", "osborne", "perron")
+BACKENDS = ("clarabel", "cvxpy", "cvxpy-scs")
+
+
+def _rescale(sc: Scalings, factor: float) -> Scalings:
+    """Scalings of ``factor·M`` from those of M: P unchanged, G scaled (the LMI is homogeneous of degree 2)."""
+    return Scalings(sc.pz, sc.pw, None if sc.g is None else sc.g * factor)
+
+
+def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings | None, *, backend: str,
+                 rtol: float, max_steps: int, time_limit: float, lower: float) -> UpperBound:
+    nrm = float(np.linalg.norm(M, 2))
+    if nrm == 0.0:
+        sc = identity_scalings(s, real_g=s.has_real)
+        return UpperBound(0.0, sc, method, s, M, True, None, 0, "zero matrix")
+    Mn = M / nrm  # μ is homogeneous: work at unit σ̄ for solver conditioning
+    b_os, sc_os, sweeps = osborne_bound(Mn, s)
+    fallback, status, iters, used = None, "", sweeps, method
+    if method == "osborne":
+        sc = sc_os
+    elif method == "perron":
+        _, sc, iters = perron_bound(Mn, s)
+    else:
+        start = sc_os
+        if warm is not None:
+            w = _rescale(warm, 1.0 / nrm)
+            if bound_from_scalings(Mn, w) < b_os:
+                start = w
+        opts = dict(lower=lower / nrm, rtol=rtol, max_steps=max_steps, time_limit=time_limit, backend=backend)
+        if s.has_real:
+            # From a poor start the D,G iteration can follow an ill-conditioned path (a real block's d → 0,
+            # G → ∞) and stall above even the plain D optimum; starting it from the D optimum rules that
+            # out and makes the mixed bound never exceed the complex one.
+            pre = dinkelbach(Mn, s, start, use_g=False, **opts)
+            if pre.failure is None:
+                start = pre.scalings
+        out = dinkelbach(Mn, s, start, **opts)
+        sc, iters, status = out.scalings, out.steps, out.status
+        if out.failure:
+            fallback = f"LMI solver failed ({out.failure}); returned the best certified scalings found"
+            if out.steps <= 1:
+                used = "osborne"
+    sc = _rescale(sc, nrm)
+    value = bound_from_scalings(M, sc)
+    res = UpperBound(value, sc, used, s, M, True, fallback, iters, status)
+    chk = res.verify()
+    if not chk:
+        # Should not happen (the value is computed from the scalings); fall back to Osborne's bound,
+        # whose certificate is checked in turn (σ̄(M) with D = I as the last resort).
+        sc_f, used = _rescale(sc_os, nrm), "osborne"
+        if not check_upper_certificate(M, s, sc_f, bound_from_scalings(M, sc_f)):
+            sc_f, used = identity_scalings(s, real_g=s.has_real), "sigma"
+        res = UpperBound(bound_from_scalings(M, sc_f), sc_f, used, s, M, True,
+                         f"certificate re-check failed ({chk.reason}); returned the {used} bound", iters, status)
+    if res.fallback:
+        warnings.warn(res.fallback, MuSolverWarning, stacklevel=3)
+    return res
+
+
+def mu_upper(M, blk, method: str = "lmi", *, backend: str = "clarabel", rtol: float = 1e-6,
+             max_steps: int = 30, time_limit: float = 30.0, lower=None, warm_start: bool = True):
+    r"""Certified upper bound on the structured singular value ``μ_Δ(M)``.
+
+    ``method="lmi"`` (default) minimises β over the scalings of the Fan–Tits–Doyle inequality
+
+    .. math:: M^H P_z M + j(M^H G - G^H M) - \beta^2 P_w \preceq 0
+
+    (``G = 0``, the D-scaling bound ``inf_D σ̄(D_z M D_w⁻¹)``, when every block is complex), by generalised
+    Dinkelbach iteration with one SDP per step (``backend`` ``"clarabel"``: Clarabel's API directly;
+    ``"cvxpy"``: the same SDP modelled once in cvxpy and solved by Clarabel; ``"cvxpy-scs"``).
+    ``method="osborne"`` / ``"perron"``: σ̄(D_z M D_w⁻¹) with D from Osborne balancing / Perron vectors of
+    the block-norm matrix (fast, always valid, real blocks treated as complex).
+
+    ``M`` is p×m or an (nw, p, m) stack; ``blk`` μ-Tools rows such as ``[[-1, 0]] * 9 + [[6, 9]]``.
+    ``lower`` (a float or an array per point) lets the iteration stop once it meets a known lower bound.
+    Returns an :class:`UpperBound` (``value``, ``scalings``, ``verify()``) or, for a stack, a
+    :class:`BoundStack` of them whose ``value`` is an array.
+    """
+    s = as_structure(blk)
+    data, single = as_matrix_stack(M, s)
+    if method not in UPPER_METHODS:
+        raise MuInputError(f"method must be one of {UPPER_METHODS}, got {method!r}")
+    if backend not in BACKENDS:
+        raise MuInputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    rtol = check_positive_float(rtol, "rtol")
+    max_steps = check_positive_int(max_steps, "max_steps")
+    time_limit = check_positive_float(time_limit, "time_limit")
+    lows = np.zeros(len(data)) if lower is None else np.broadcast_to(np.asarray(lower, float), (len(data),))
+    points, warm = [], None
+    for k, Mk in enumerate(data):
+        res = _upper_point(Mk, s, method, warm if warm_start else None, backend=backend, rtol=rtol,
+                           max_steps=max_steps, time_limit=time_limit, lower=float(lows[k]))
+        points.append(res)
+        warm = res.scalings if res.value > 0 else None
+    return points[0] if single else stack(points)
+
+
+def _lower_point(M: np.ndarray, s: BlockStructure, rng, warm, *, restarts: int, max_iter: int,
+                 time_limit: float) -> LowerBound:
+    from .lower import lower_bound_point
+
+    nrm = float(np.linalg.norm(M, 2))
+    zero = np.zeros((s.m, s.p), complex)
+    if nrm == 0.0:
+        return LowerBound(0.0, zero, "zero matrix", s, M, 0, 1.0, "M = 0: every Δ leaves I − MΔ = I")
+    pt = lower_bound_point(M / nrm, s, rng=rng, restarts=restarts, max_iter=max_iter, time_limit=time_limit,
+                           warm_delta=None if warm is None else warm * nrm)
+    value, delta = float(pt.value) * nrm, np.asarray(pt.delta, complex) / nrm
+    if value > 0:
+        chk = check_lower_witness(M, s, delta, value)
+        if not chk:
+            return LowerBound(0.0, zero, pt.method, s, M, pt.iterations, 1.0,
+                              f"candidate {value:.6g} rejected: {chk.reason}")
+        return LowerBound(value, delta, pt.method, s, M, pt.iterations, chk.singularity, pt.note)
+    return LowerBound(0.0, zero, pt.method, s, M, pt.iterations, 1.0, pt.note or "no destabilising Δ found")
+
+
+def mu_lower(M, blk, *, seed: int = 0, restarts: int = 4, max_iter: int = 200, time_limit: float = 2.0,
+             warm_start: bool = True):
+    r"""Lower bound on ``μ_Δ(M)`` with its witness: the worst-case perturbation ``delta`` (m×p, the block
+    structure of ``blk``, ``max_i σ̄(Δ_i) = 1/value``) for which ``I − MΔ`` is singular.
+
+    Power iteration (Packard–Doyle for complex structures, Young–Doyle for mixed ones) from ``restarts``
+    random starts drawn from ``numpy.random.default_rng(seed)``, plus a real-parameter search for real
+    blocks; every candidate is scaled to exact singularity and re-checked before it is returned
+    (``value = 0`` with ``delta = 0`` when none is found). For a stack each point also starts from its
+    neighbour's Δ.
+    """
+    s = as_structure(blk)
+    data, single = as_matrix_stack(M, s)
+    restarts = check_positive_int(restarts, "restarts")
+    max_iter = check_positive_int(max_iter, "max_iter")
+    time_limit = check_positive_float(time_limit, "time_limit")
+    rng = np.random.default_rng(seed)
+    points, warm = [], None
+    for Mk in data:
+        res = _lower_point(Mk, s, rng, warm if warm_start else None, restarts=restarts, max_iter=max_iter,
+                           time_limit=time_limit)
+        points.append(res)
+        warm = res.delta if res.value > 0 else None
+    return points[0] if single else stack(points)

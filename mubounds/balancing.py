@@ -1,0 +1,100 @@
+r"""Fast D-scaling upper bounds from the block-norm matrix: Osborne balancing and Perron scaling.
+
+Both pick one positive ``d_i`` per block (``D_z = blockdiag(d_i I_{c_i})``, ``D_w = blockdiag(d_i I_{r_i})``,
+which commute with Δ) from the n×n nonnegative block-norm matrix ``N_ij = σ̄(M[z_i, w_j])``, then return the
+always-valid bound
+
+.. math::  \mu_\Delta(M) \le \bar\sigma(D_z M D_w^{-1}),
+
+recomputed from ``M`` itself. Real blocks are treated as complex (``G = 0``), so the bound holds for any
+structure. Both cost a few hundred microseconds and are the baseline the LMI bounds are measured against.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .certificate import Scalings, bound_from_scalings, scalings_from_blocks
+from .structure import BlockStructure
+
+# Relative size of the all-ones term added to the block-norm matrix: makes a reducible matrix irreducible
+# (Osborne's iteration and the Perron vectors then exist and are unique); it only steers the choice of d,
+# the bound itself is always computed from the unregularised M.
+REGULARISATION = 1e-7
+
+
+def block_norm_matrix(M: np.ndarray, s: BlockStructure) -> np.ndarray:
+    """``N_ij = σ̄(M[z_i, w_j])`` (n×n, nonnegative)."""
+    n = len(s)
+    N = np.empty((n, n))
+    for i in range(n):
+        zi = M[s.z_slice(i)]
+        for j in range(n):
+            blk = zi[:, s.w_slice(j)]
+            N[i, j] = np.linalg.norm(blk, 2) if blk.shape[0] * blk.shape[1] > 1 else abs(blk[0, 0])
+    return N
+
+
+def _regularised(N: np.ndarray) -> np.ndarray:
+    scale = float(N.max()) if N.size and N.max() > 0 else 1.0
+    return N + REGULARISATION * scale * np.ones_like(N)
+
+
+def osborne_d(N: np.ndarray, sweeps: int = 50, tol: float = 1e-6) -> tuple[np.ndarray, int]:
+    r"""Osborne's iteration: ``d`` minimising ``‖D N D^{-1}‖_F`` (rows and columns of equal 2-norm off the
+    diagonal). Returns ``(d, sweeps used)``; ``d`` normalised to ``max d = 1``."""
+    A = _regularised(N) ** 2
+    n = A.shape[0]
+    d = np.ones(n)
+    off = ~np.eye(n, dtype=bool)
+    for k in range(1, sweeps + 1):
+        worst = 0.0
+        for i in range(n):
+            # squared row/column norms of D N D^{-1} at i, off the diagonal
+            r = float(np.dot(A[i, off[i]], (d[i] / d[off[i]]) ** 2))
+            c = float(np.dot(A[off[i], i], (d[off[i]] / d[i]) ** 2))
+            if r <= 0 or c <= 0:
+                continue
+            f = (c / r) ** 0.25
+            worst = max(worst, abs(f - 1.0))
+            d[i] *= f
+        if worst < tol:
+            break
+    return d / d.max(), k
+
+
+def perron_d(N: np.ndarray) -> np.ndarray:
+    r"""Perron scaling ``d_i = sqrt(y_i / x_i)`` from the right (``N x = ρ x``) and left (``Nᵀ y = ρ y``) Perron
+    vectors, which makes both Perron vectors of ``D N D^{-1}`` equal."""
+    A = _regularised(N)
+    if A.shape[0] == 1:
+        return np.ones(1)
+    w, V = np.linalg.eig(A)
+    k = int(np.argmax(w.real))
+    x = np.abs(V[:, k].real)
+    w2, U = np.linalg.eig(A.T)
+    y = np.abs(U[:, int(np.argmax(w2.real))].real)
+    tiny = 1e-300
+    d = np.sqrt((y + tiny) / (x + tiny))
+    return d / d.max()
+
+
+def scalings_from_d(s: BlockStructure, d: np.ndarray, with_g: bool = False) -> Scalings:
+    """Scalings with ``P = d_i² I`` on block i (and ``G = 0`` if ``with_g``)."""
+    p = [float(di) ** 2 for di in d]
+    g = [0.0 for _ in d] if with_g else None
+    return scalings_from_blocks(s, p, g)
+
+
+def osborne_bound(M: np.ndarray, s: BlockStructure) -> tuple[float, Scalings, int]:
+    """Osborne-balanced bound σ̄(D_z M D_w⁻¹): ``(bound, scalings, sweeps)``."""
+    d, k = osborne_d(block_norm_matrix(M, s))
+    sc = scalings_from_d(s, d, with_g=s.has_real)
+    return bound_from_scalings(M, sc), sc, k
+
+
+def perron_bound(M: np.ndarray, s: BlockStructure) -> tuple[float, Scalings, int]:
+    """Perron-scaled bound σ̄(D_z M D_w⁻¹): ``(bound, scalings, 1)``."""
+    d = perron_d(block_norm_matrix(M, s))
+    sc = scalings_from_d(s, d, with_g=s.has_real)
+    return bound_from_scalings(M, sc), sc, 1

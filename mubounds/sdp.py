@@ -1,0 +1,213 @@
+r"""One Dinkelbach step of the D,G bound as a small SDP, and the two ways we solve it.
+
+In coordinates scaled by the current scalings (so the current point is ``P̃ = I``) and normalised by the
+current bound ``β_k`` (so the current generalised eigenvalue is 1), the step is
+
+.. math::
+
+    \min_{x,\lambda}\ \lambda \quad\text{s.t.}\quad \sum_k x_k \hat F_k \preceq \lambda I,\qquad
+    \operatorname{tr} \tilde P_w = m,\qquad c^{-1} I \preceq \tilde P \preceq c I,\qquad |\hat g| \le g_{\max},
+
+with ``Σ x_k F̂_k = M̂ᴴ P̃_z M̂ + j(M̂ᴴ Ĝ − Ĝᴴ M̂) − P̃_w`` (see :mod:`mubounds.lmi_model`). ``λ* < 0`` means the
+new scalings certify a bound below ``β_k``. The box ``c`` is a trust region: it keeps each step well
+conditioned (an unboxed step can drive a real block's d to 1e-7 and break the next SDP) and, since
+``P̃ ⪯ c I``, guarantees the new bound ``β² ≤ β_k²(1 + λ*/c)``.
+
+Backends: ``"clarabel"`` assembles Clarabel's conic form directly (fastest); ``"cvxpy"`` is the same problem
+modelled once in cvxpy with Parameters (compiled once per structure, re-solved with new data), the
+reference implementation. Any failure, including Clarabel's Rust panic (``pyo3_runtime.PanicException``,
+a ``BaseException``), is turned into :class:`SdpFailure`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.sparse as sp
+
+from .lmi_model import LmiModel, real_symmetric_stack, svec
+
+
+
+class SdpFailure(RuntimeError):
+    """The step SDP could not be solved (exception, panic or a status without a usable point)."""
+
+
+@dataclass(frozen=True)
+class StepResult:
+    x: np.ndarray
+    lam: float
+    status: str
+
+
+def _reraise_control_flow(exc: BaseException) -> None:
+    if isinstance(exc, (KeyboardInterrupt, SystemExit, GeneratorExit)):
+        raise exc
+
+
+def _assemble_clarabel(model: LmiModel, Fsym: np.ndarray, gmax: float, box: float):
+    """Clarabel data ``(P, q, A, b, cones)`` of the step SDP; variables ``[x (n), λ]``."""
+    import clarabel
+
+    P_LO, P_HI = 1.0 / box, box
+    n, m2 = model.n, Fsym.shape[-1]
+    nv = n + 1
+    rows_A, rows_b, cones = [], [], []
+    # trace normalisation (zero cone)
+    a = np.zeros(nv)
+    a[:n] = model.a_trace
+    rows_A.append(a[None])
+    rows_b.append([float(model.s.m)])
+    cones.append(clarabel.ZeroConeT(1))
+    # boxes (nonnegative cone)
+    lin = []
+    for k in model.box_index:
+        e = np.zeros(nv)
+        e[k] = -1.0
+        lin.append((e, -P_LO))
+        lin.append((-e, P_HI))
+    for k in model.g_index:
+        e = np.zeros(nv)
+        e[k] = 1.0
+        lin.append((e, gmax))
+        lin.append((-e, gmax))
+    if lin:
+        rows_A.append(np.array([e for e, _ in lin]))
+        rows_b.append([v for _, v in lin])
+        cones.append(clarabel.NonnegativeConeT(len(lin)))
+    # positivity boxes of repeated-scalar blocks (small PSD cones)
+    for i in model.herm_blocks:
+        idx, basis = model.herm_block_basis(i)
+        r2 = basis[0].shape[0]
+        S = svec(np.array(basis))  # (len(idx), svec)
+        eye = svec(np.eye(r2))
+        lo = np.zeros((S.shape[1], nv))
+        lo[:, idx] = -S.T
+        rows_A.append(lo)
+        rows_b.append(-P_LO * eye)
+        cones.append(clarabel.PSDTriangleConeT(r2))
+        hi = np.zeros((S.shape[1], nv))
+        hi[:, idx] = S.T
+        rows_A.append(hi)
+        rows_b.append(P_HI * eye)
+        cones.append(clarabel.PSDTriangleConeT(r2))
+    # the LMI:  λ I − Σ x_k F_k ⪰ 0
+    SF = svec(Fsym)  # (n, t)
+    main = np.zeros((SF.shape[1], nv))
+    main[:, :n] = SF.T
+    main[:, n] = -svec(np.eye(m2))
+    rows_A.append(main)
+    rows_b.append(np.zeros(SF.shape[1]))
+    cones.append(clarabel.PSDTriangleConeT(m2))
+    A = sp.csc_matrix(np.vstack(rows_A))
+    b = np.concatenate([np.asarray(r, float).ravel() for r in rows_b])
+    q = np.zeros(nv)
+    q[n] = 1.0
+    P = sp.csc_matrix((nv, nv))
+    return P, q, A, b, cones
+
+
+def _clarabel_settings(tol: float):
+    import clarabel
+
+    st = clarabel.DefaultSettings()
+    st.verbose = False
+    st.tol_gap_abs = tol
+    st.tol_gap_rel = tol
+    st.tol_feas = tol
+    st.presolve_enable = False
+    st.chordal_decomposition_enable = False
+    st.max_iter = 200
+    return st
+
+
+def solve_step_clarabel(model: LmiModel, Fsym: np.ndarray, gmax: float, box: float,
+                        tol: float = 1e-7) -> StepResult:
+    try:
+        import clarabel
+
+        P, q, A, b, cones = _assemble_clarabel(model, Fsym, gmax, box)
+        sol = clarabel.DefaultSolver(P, q, A, b, cones, _clarabel_settings(tol)).solve()
+    except BaseException as exc:  # noqa: BLE001 - Clarabel's Rust panic is a BaseException
+        _reraise_control_flow(exc)
+        raise SdpFailure(f"Clarabel raised {type(exc).__name__}: {exc}") from None
+    status = str(sol.status).split(".")[-1]
+    x = np.asarray(sol.x, float)
+    if x.size != model.n + 1 or not np.all(np.isfinite(x)):
+        raise SdpFailure(f"Clarabel returned no usable point (status {status})")
+    return StepResult(x[:-1], float(x[-1]), status)
+
+
+class _CvxpyStep:
+    """The step SDP modelled once in cvxpy; re-solved with new Parameter values (DPP: no recompilation)."""
+
+    def __init__(self, model: LmiModel):
+        import cvxpy as cp
+
+        n, m2 = model.n, 2 * model.s.m
+        self.x = cp.Variable(n)
+        self.lam = cp.Variable()
+        self.F = [cp.Parameter((m2, m2), symmetric=True) for _ in range(n)]
+        self.gmax = cp.Parameter(nonneg=True)
+        self.lo = cp.Parameter(nonneg=True)
+        self.hi = cp.Parameter(nonneg=True)
+        lmi = self.lam * np.eye(m2) - sum(self.x[k] * self.F[k] for k in range(n))
+        cons = [0.5 * (lmi + lmi.T) >> 0, model.a_trace @ self.x == model.s.m]
+        if model.box_index.size:
+            cons += [self.x[model.box_index] >= self.lo, self.x[model.box_index] <= self.hi]
+        if model.g_index.size:
+            cons += [cp.abs(self.x[model.g_index]) <= self.gmax]
+        for i in model.herm_blocks:
+            idx, basis = model.herm_block_basis(i)
+            Xi = sum(self.x[k] * B for k, B in zip(idx, basis))
+            Xi = 0.5 * (Xi + Xi.T)
+            r2 = basis[0].shape[0]
+            cons += [Xi - self.lo * np.eye(r2) >> 0, self.hi * np.eye(r2) - Xi >> 0]
+        self.problem = cp.Problem(cp.Minimize(self.lam), cons)
+
+    def solve(self, Fsym: np.ndarray, gmax: float, box: float, solver: str, tol: float) -> StepResult:
+        import cvxpy as cp
+
+        for k, Fk in enumerate(Fsym):
+            self.F[k].value = 0.5 * (Fk + Fk.T)
+        self.gmax.value = gmax
+        self.lo.value, self.hi.value = 1.0 / box, box
+        kwargs = {}
+        if solver == "CLARABEL":
+            kwargs = dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, presolve_enable=False,
+                          chordal_decomposition_enable=False)
+        elif solver == "SCS":
+            kwargs = dict(eps_abs=tol * 10, eps_rel=tol * 10, max_iters=20000)
+        try:
+            with warnings.catch_warnings():
+                # "Solution may be inaccurate": harmless here, the bound is recomputed from the point.
+                warnings.simplefilter("ignore", UserWarning)
+                self.problem.solve(solver=getattr(cp, solver), **kwargs)
+        except BaseException as exc:  # noqa: BLE001 - includes PanicException
+            _reraise_control_flow(exc)
+            raise SdpFailure(f"cvxpy/{solver} raised {type(exc).__name__}: {exc}") from None
+        if self.x.value is None or self.lam.value is None:
+            raise SdpFailure(f"cvxpy/{solver} returned no point (status {self.problem.status})")
+        return StepResult(np.asarray(self.x.value, float), float(self.lam.value), str(self.problem.status))
+
+
+@lru_cache(maxsize=32)
+def _cvxpy_step(model: LmiModel) -> _CvxpyStep:
+    return _CvxpyStep(model)
+
+
+def solve_step(model: LmiModel, Fherm: np.ndarray, gmax: float, backend: str, box: float = 100.0,
+               tol: float = 1e-7) -> StepResult:
+    """Solve one step SDP from Hermitian coefficients ``F_k`` (n, m, m) with the named backend
+    (``"clarabel"``, ``"cvxpy"`` = cvxpy + Clarabel, ``"cvxpy-scs"`` = cvxpy + SCS)."""
+    Fsym = real_symmetric_stack(Fherm)
+    if backend == "clarabel":
+        return solve_step_clarabel(model, Fsym, gmax, box, tol)
+    if backend in ("cvxpy", "cvxpy-clarabel"):
+        return _cvxpy_step(model).solve(Fsym, gmax, box, "CLARABEL", tol)
+    if backend == "cvxpy-scs":
+        return _cvxpy_step(model).solve(Fsym, gmax, box, "SCS", tol)
+    raise ValueError(f"unknown SDP backend {backend!r}")

@@ -1,0 +1,277 @@
+"""Lower bounds (mubounds.lower): closed forms, witness validity, bounds from above, real-μ positivity."""
+
+import dataclasses
+import time
+
+import numpy as np
+import pytest
+
+from mubounds.lower import LowerPoint, lower_bound_point
+from mubounds.results import check_lower_witness
+from mubounds.structure import BlockStructure
+
+from conftest import crandn
+
+WITNESS_TOL = 1e-9
+
+
+def _lb(M, blk, seed=0, **kw):
+    s = BlockStructure.from_rows(blk)
+    M = np.asarray(M, dtype=complex)
+    return lower_bound_point(M, s, rng=np.random.default_rng(seed), **kw), s, M
+
+
+def _assert_witness(M, s, r: LowerPoint):
+    assert isinstance(r, LowerPoint)
+    assert r.delta.shape == (s.m, s.p)
+    assert np.isfinite(r.value) and r.value >= 0
+    chk = check_lower_witness(M, s, r.delta, r.value, WITNESS_TOL)
+    assert chk.ok, chk.reason
+    if r.value == 0:
+        assert not np.any(r.delta)
+    else:
+        assert s.contains(r.delta, tol=1e-12)
+        assert np.max(s.block_norms(r.delta)) * r.value <= 1 + 1e-12
+        sing = np.linalg.svd(np.eye(s.m) - r.delta @ M, compute_uv=False)[-1]
+        assert sing <= 1e-10 * (1 + np.linalg.norm(M, 2) / r.value)
+
+
+def _d_scaled_upper(M, iters=30):
+    """min(σ̄(M), σ̄(D M D⁻¹)) with D from Osborne balancing of |M|: an upper bound on μ for any structure
+    made only of 1×1 scalar blocks (real or complex), since such a D commutes with every Δ."""
+    A = np.abs(M) + 1e-300
+    d = np.ones(A.shape[0])
+    for _ in range(iters):
+        B = d[:, None] * A / d[None, :]
+        r = np.linalg.norm(B, axis=1)
+        c = np.linalg.norm(B, axis=0)
+        d = d * np.sqrt(np.maximum(c, 1e-300) / np.maximum(r, 1e-300))
+        d /= np.exp(np.mean(np.log(d)))
+    return min(np.linalg.norm(M, 2), np.linalg.norm(d[:, None] * M / d[None, :], 2))
+
+
+# ---------------------------------------------------------------------------------------------------------
+# closed forms
+# ---------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("blk", [[[4, 4]], [[3, 5]], [[5, 2]], [[1, 6]]])
+def test_one_full_block_is_sigma_max(rng, blk):
+    s = BlockStructure.from_rows(blk)
+    for _ in range(5):
+        M = crandn(rng, s.p, s.m)
+        r, s, M = _lb(M, blk)
+        _assert_witness(M, s, r)
+        assert r.value == pytest.approx(np.linalg.norm(M, 2), rel=1e-9)
+
+
+@pytest.mark.parametrize("n", [1, 2, 5])
+def test_one_repeated_complex_scalar_is_spectral_radius(rng, n):
+    for _ in range(5):
+        M = crandn(rng, n, n)
+        r, s, M = _lb(M, [[n, 0]])
+        _assert_witness(M, s, r)
+        assert r.value == pytest.approx(np.max(np.abs(np.linalg.eigvals(M))), rel=1e-9)
+
+
+def test_rank_one_complex_scalars_is_exact(rng):
+    for n in (2, 4, 7):
+        for _ in range(10):
+            a, b = crandn(rng, n), crandn(rng, n)
+            M = np.outer(a, b.conj())
+            r, s, M = _lb(M, [[1, 1]] * n)
+            _assert_witness(M, s, r)
+            assert r.value == pytest.approx(np.sum(np.abs(a * b)), rel=1e-8)
+
+
+def test_rank_one_mixed_complex_blocks_is_exact(rng):
+    # μ(a bᴴ) = Σ_full ‖a_i‖‖b_i‖ + Σ_repeated-scalar |b_iᴴ a_i| (a_i on the z side, b_i on the w side)
+    blk = [[2, 3], [1, 1], [3, 0], [1, 2]]
+    s = BlockStructure.from_rows(blk)
+    for _ in range(10):
+        a, b = crandn(rng, s.p), crandn(rng, s.m)
+        M = np.outer(a, b.conj())
+        expected = 0.0
+        for i, blo in enumerate(s.blocks):
+            ai, bi = a[s.z_slice(i)], b[s.w_slice(i)]
+            expected += abs(np.vdot(bi, ai)) if blo.is_scalar else np.linalg.norm(ai) * np.linalg.norm(bi)
+        r, s, M = _lb(M, blk)
+        _assert_witness(M, s, r)
+        assert r.value == pytest.approx(expected, rel=1e-8)
+
+
+@pytest.mark.parametrize("m", [2 + 1j, 1e-3j, -0.5 - 4j])
+def test_one_real_scalar_complex_entry_is_zero(m):
+    r, s, M = _lb([[m]], [[-1, 0]])
+    _assert_witness(M, s, r)
+    assert r.value == 0.0
+
+
+@pytest.mark.parametrize("m", [3.0, -2.5, 1e-4])
+def test_one_real_scalar_real_entry_is_abs(m):
+    r, s, M = _lb([[m]], [[-1, 0]])
+    _assert_witness(M, s, r)
+    assert r.value == pytest.approx(abs(m), rel=1e-12)
+    assert np.isrealobj(r.delta) or not np.any(r.delta.imag)
+
+
+def test_one_complex_scalar_entry_is_abs():
+    r, s, M = _lb([[2 + 1j]], [[1, 1]])
+    _assert_witness(M, s, r)
+    assert r.value == pytest.approx(abs(2 + 1j), rel=1e-12)
+
+
+@pytest.mark.parametrize("blk", [[[1, 1]] * 3, [[2, 3]], [[2, 0], [-2, 0], [1, 1]], [[-1, 0]] * 4,
+                                 [[-1, 0]] * 2 + [[2, 3]]])
+def test_zero_matrix_is_zero(blk):
+    s = BlockStructure.from_rows(blk)
+    r, s, M = _lb(np.zeros((s.p, s.m)), blk)
+    assert r.value == 0.0
+    assert r.delta.shape == (s.m, s.p) and not np.any(r.delta)
+
+
+def test_real_diagonal_real_scalars_is_max_abs_entry():
+    # M = diag(m_i) with real scalar δ_i: the loop is singular at δ_i = 1/m_i, so μ = max|m_i|
+    m = np.array([0.3, -2.0, 1.2])
+    r, s, M = _lb(np.diag(m), [[-1, 0]] * 3)
+    _assert_witness(M, s, r)
+    assert r.value == pytest.approx(2.0, rel=1e-12)
+
+
+def test_result_is_frozen():
+    r, _, _ = _lb(np.eye(2), [[1, 1]] * 2)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.value = 3.0
+
+
+# ---------------------------------------------------------------------------------------------------------
+# properties on seeded random matrices
+# ---------------------------------------------------------------------------------------------------------
+# structure kind -> (blk, number of seeded cases)
+KINDS = {
+    "complex scalars": ([[1, 1]] * 4, 200),
+    "full blocks": ([[2, 1], [1, 2], [2, 2]], 200),
+    "mixed": ([[-1, 0], [-1, 0], [1, 1], [2, 1]], 200),
+    "real": ([[-1, 0]] * 4, 200),
+    "repeated complex / full": ([[2, 0], [2, 1], [1, 2]], 50),
+    "mixed repeated": ([[-2, 0], [1, 1], [-1, 0], [2, 3]], 50),
+    "real repeated": ([[-2, 0], [-1, 0], [-1, 0]], 50),
+}
+N_CASES = 200
+
+
+def _random_matrix(rng, s, k):
+    M = crandn(rng, s.p, s.m)
+    kind = k % 4
+    if kind == 1:  # ill-conditioned
+        U, _, Vh = np.linalg.svd(M, full_matrices=False)
+        M = (U * np.logspace(0, -6, U.shape[1])) @ Vh
+    elif kind == 2:  # real
+        M = M.real.astype(complex)
+    elif kind == 3:  # badly scaled rows/columns
+        M = (np.logspace(-2, 2, s.p)[:, None] * M) / np.logspace(1, -1, s.m)[None, :]
+    return M
+
+
+@pytest.mark.parametrize("name", list(KINDS))
+def test_random_witnesses_valid_and_below_upper(name):
+    blk, n_cases = KINDS[name]
+    s = BlockStructure.from_rows(blk)
+    rng = np.random.default_rng(1000 + list(KINDS).index(name))
+    scalar_1x1 = all(b.is_scalar and b.rows == 1 for b in s.blocks)
+    ratios = []
+    for k in range(n_cases):
+        M = _random_matrix(rng, s, k)
+        r = lower_bound_point(M, s, rng=np.random.default_rng(k), restarts=1, max_iter=100)
+        _assert_witness(M, s, r)
+        ub = _d_scaled_upper(M) if scalar_1x1 else np.linalg.norm(M, 2)
+        assert r.value <= ub * (1 + 1e-9)
+        ratios.append(r.value / ub)
+    ratios = np.array(ratios)
+    if s.complex_only:
+        # a complex structure always has a destabilising Δ unless M = 0 (μ ≥ ρ(M) > 0 generically)
+        assert np.all(ratios > 0)
+        assert np.mean(ratios) > 0.8
+
+
+def test_real_mu_of_real_matrices_is_positive_and_tight():
+    s = BlockStructure.from_rows([[-1, 0]] * 5)
+    rng = np.random.default_rng(7)
+    pos, ratios = 0, []
+    for k in range(N_CASES):
+        M = rng.standard_normal((5, 5)).astype(complex)
+        r = lower_bound_point(M, s, rng=np.random.default_rng(k), restarts=1, max_iter=100)
+        _assert_witness(M, s, r)
+        ub = _d_scaled_upper(M)
+        assert r.value <= ub * (1 + 1e-9)
+        pos += r.value > 0
+        ratios.append(r.value / ub)
+    assert pos >= 0.9 * N_CASES
+    assert np.median(ratios) > 0.8
+
+
+def test_real_mu_of_complex_matrices_witnesses(rng):
+    # complex M with real blocks: the witness needs Im λ = 0 exactly (Newton on the real parameters)
+    s = BlockStructure.from_rows([[-1, 0]] * 6)
+    pos = 0
+    for k in range(40):
+        M = crandn(rng, 6, 6)
+        r = lower_bound_point(M, s, rng=np.random.default_rng(k), restarts=2)
+        _assert_witness(M, s, r)
+        assert np.all(np.abs(np.diag(r.delta).imag) == 0)
+        pos += r.value > 0
+    assert pos >= 36
+
+
+def test_warm_start_from_own_witness_never_loses(rng):
+    for blk in ([[1, 1]] * 4, [[2, 1], [1, 2]], [[-1, 0], [-1, 0], [1, 1], [2, 1]], [[-1, 0]] * 4):
+        s = BlockStructure.from_rows(blk)
+        for k in range(10):
+            M = crandn(rng, s.p, s.m)
+            r0 = lower_bound_point(M, s, rng=np.random.default_rng(k), restarts=2)
+            r1 = lower_bound_point(M, s, rng=np.random.default_rng(k + 99), restarts=1, warm_delta=r0.delta)
+            _assert_witness(M, s, r1)
+            assert r1.value >= r0.value * (1 - 1e-9)
+
+
+def test_warm_start_from_neighbour_is_valid(rng):
+    s = BlockStructure.from_rows([[-1, 0]] * 3 + [[2, 3]])
+    M = crandn(rng, s.p, s.m)
+    r0 = lower_bound_point(M, s, rng=np.random.default_rng(0))
+    for eps in (1e-3, 1e-1):
+        M2 = M + eps * crandn(rng, s.p, s.m)
+        r1 = lower_bound_point(M2, s, rng=np.random.default_rng(1), warm_delta=r0.delta)
+        _assert_witness(M2, s, r1)
+    # a warm Δ of the wrong shape or with NaNs is ignored
+    r2 = lower_bound_point(M, s, rng=np.random.default_rng(1), warm_delta=np.full((2, 2), np.nan))
+    _assert_witness(M, s, r2)
+
+
+def test_deterministic_for_a_seed(rng):
+    for blk in ([[1, 1]] * 4, [[-1, 0], [-1, 0], [1, 1], [2, 1]], [[-1, 0]] * 4):
+        s = BlockStructure.from_rows(blk)
+        M = crandn(rng, s.p, s.m)
+        a = lower_bound_point(M, s, rng=np.random.default_rng(5))
+        b = lower_bound_point(M, s, rng=np.random.default_rng(5))
+        assert a.value == b.value
+        np.testing.assert_array_equal(a.delta, b.delta)
+
+
+@pytest.mark.parametrize("blk", [[[1, 1]] * 9, [[-1, 0]] * 9 + [[6, 9]], [[-1, 0]] * 9])
+def test_time_limit_and_max_iter_are_respected(rng, blk):
+    s = BlockStructure.from_rows(blk)
+    M = crandn(rng, s.p, s.m)
+    t0 = time.perf_counter()
+    r = lower_bound_point(M, s, rng=np.random.default_rng(0), restarts=10**6, max_iter=10**9,
+                          time_limit=0.05)
+    assert time.perf_counter() - t0 < 1.0
+    _assert_witness(M, s, r)
+    r = lower_bound_point(M, s, rng=np.random.default_rng(0), restarts=1, max_iter=1)
+    _assert_witness(M, s, r)
+
+
+def test_extreme_scaling_keeps_witnesses_valid(rng):
+    for blk in ([[1, 1]] * 3, [[-1, 0], [1, 1], [2, 1]], [[-1, 0]] * 3):
+        s = BlockStructure.from_rows(blk)
+        M = crandn(rng, s.p, s.m)
+        for scale in (1e-150, 1e150):
+            r = lower_bound_point(M * scale, s, rng=np.random.default_rng(0), restarts=2)
+            _assert_witness(M * scale, s, r)
