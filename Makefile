@@ -25,7 +25,7 @@ study: setup
 	$(PY) -m experiments.compare --out $(OUT)
 
 test: setup
-	$(PY) -m pytest
+	$(PY) -m pytest -n 2
 
 bench: setup
 	$(PY) -m benchmarks

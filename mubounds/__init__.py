@@ -8,9 +8,11 @@ from .structure import Block, BlockStructure, as_structure, complex_scalar, full
 from .certificate import Scalings
 from .results import BoundStack, LowerBound, UpperBound
 from .api import mu_lower, mu_upper
+from .frequency import check_stable, frequency_response
+from .sweep import SweepResult, mu_sweep
 
 __all__ = [
-    "mu_upper", "mu_lower",
+    "mu_upper", "mu_lower", "mu_sweep", "SweepResult", "frequency_response", "check_stable",
     "Block", "BlockStructure", "as_structure", "complex_scalar", "full_block", "real_scalar",
     "Scalings", "UpperBound", "LowerBound", "BoundStack",
     "MuError", "MuInputError", "MuTypeError", "MuSolverWarning", "UnstableSystemError",

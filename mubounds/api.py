@@ -15,6 +15,7 @@ from .balancing import osborne_bound, perron_bound
 from .certificate import Scalings, bound_from_scalings, check_upper_certificate, identity_scalings
 from .errors import MuInputError, MuSolverWarning
 from .lmi import dinkelbach
+from .smooth import smooth_scalings
 from .results import BoundStack, LowerBound, UpperBound, check_lower_witness, stack
 from .structure import as_structure, BlockStructure
 from .validation import as_matrix_stack, check_positive_float, check_positive_int
@@ -29,7 +30,7 @@ def _rescale(sc: Scalings, factor: float) -> Scalings:
 
 
 def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings | None, *, backend: str,
-                 rtol: float, max_steps: int, time_limit: float, lower: float) -> UpperBound:
+                 rtol: float, max_steps: int, time_limit: float, lower: float, fast: bool) -> UpperBound:
     nrm = float(np.linalg.norm(M, 2))
     if nrm == 0.0:
         sc = identity_scalings(s, real_g=s.has_real)
@@ -48,13 +49,23 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
             if bound_from_scalings(Mn, w) < b_os:
                 start = w
         opts = dict(lower=lower / nrm, rtol=rtol, max_steps=max_steps, time_limit=time_limit, backend=backend)
+        if fast:
+            # BFGS on the eigenvalue form gets close to the optimum in milliseconds; the SDP steps polish.
+            cand = smooth_scalings(Mn, s, start, use_g=False)
+            if bound_from_scalings(Mn, cand) < bound_from_scalings(Mn, start):
+                start = cand
         if s.has_real:
-            # From a poor start the D,G iteration can follow an ill-conditioned path (a real block's d → 0,
-            # G → ∞) and stall above even the plain D optimum; starting it from the D optimum rules that
-            # out and makes the mixed bound never exceed the complex one.
+            # Mixed structures: first the D optimum (a well-posed problem), then D and G from there. From a
+            # poor start the D,G iteration can follow an ill-conditioned path (a real block's d → 0, G → ∞)
+            # and stall above even the plain D optimum; this order rules that out, so the mixed bound never
+            # exceeds the complex one.
             pre = dinkelbach(Mn, s, start, use_g=False, **opts)
             if pre.failure is None:
                 start = pre.scalings
+            if fast:
+                cand = smooth_scalings(Mn, s, start, use_g=True)
+                if bound_from_scalings(Mn, cand) < bound_from_scalings(Mn, start):
+                    start = cand
         out = dinkelbach(Mn, s, start, **opts)
         sc, iters, status = out.scalings, out.steps, out.status
         if out.failure:
@@ -79,7 +90,8 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
 
 
 def mu_upper(M, blk, method: str = "lmi", *, backend: str = "clarabel", rtol: float = 1e-6,
-             max_steps: int = 30, time_limit: float = 30.0, lower=None, warm_start: bool = True):
+             max_steps: int = 30, time_limit: float = 30.0, lower=None, warm_start: bool = True,
+             fast: bool = True, start: Scalings | None = None):
     r"""Certified upper bound on the structured singular value ``μ_Δ(M)``.
 
     ``method="lmi"`` (default) minimises β over the scalings of the Fan–Tits–Doyle inequality
@@ -94,6 +106,9 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "clarabel", rtol: fl
 
     ``M`` is p×m or an (nw, p, m) stack; ``blk`` μ-Tools rows such as ``[[-1, 0]] * 9 + [[6, 9]]``.
     ``lower`` (a float or an array per point) lets the iteration stop once it meets a known lower bound.
+    ``start``: scalings to start the first point from (e.g. a previous, coarser solve).
+    ``fast`` (default) starts the SDP steps from a BFGS minimiser of the eigenvalue form
+    (:mod:`mubounds.smooth`); ``fast=False`` is the plain reference iteration from the Osborne scalings.
     Returns an :class:`UpperBound` (``value``, ``scalings``, ``verify()``) or, for a stack, a
     :class:`BoundStack` of them whose ``value`` is an array.
     """
@@ -107,10 +122,10 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "clarabel", rtol: fl
     max_steps = check_positive_int(max_steps, "max_steps")
     time_limit = check_positive_float(time_limit, "time_limit")
     lows = np.zeros(len(data)) if lower is None else np.broadcast_to(np.asarray(lower, float), (len(data),))
-    points, warm = [], None
+    points, warm = [], start
     for k, Mk in enumerate(data):
         res = _upper_point(Mk, s, method, warm if warm_start else None, backend=backend, rtol=rtol,
-                           max_steps=max_steps, time_limit=time_limit, lower=float(lows[k]))
+                           max_steps=max_steps, time_limit=time_limit, lower=float(lows[k]), fast=fast)
         points.append(res)
         warm = res.scalings if res.value > 0 else None
     return points[0] if single else stack(points)

@@ -120,7 +120,13 @@ def _clarabel_settings(tol: float):
     st.tol_feas = tol
     st.presolve_enable = False
     st.chordal_decomposition_enable = False
+    # The step is already posed in coordinates scaled by the current D (unit generalised eigenvalue);
+    # Clarabel's own equilibration then only hurts: on the shuttle it scaled 1e-29-sized entries and
+    # ended every first step with NumericalError.
+    st.equilibrate_enable = False
     st.max_iter = 200
+    if hasattr(st, "max_threads"):
+        st.max_threads = 1  # parallelism comes from processes over frequency points
     return st
 
 
@@ -178,7 +184,7 @@ class _CvxpyStep:
         kwargs = {}
         if solver == "CLARABEL":
             kwargs = dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, presolve_enable=False,
-                          chordal_decomposition_enable=False)
+                          chordal_decomposition_enable=False, max_threads=1)
         elif solver == "SCS":
             kwargs = dict(eps_abs=tol * 10, eps_rel=tol * 10, max_iters=20000)
         try:

@@ -139,6 +139,9 @@ class BlockStructure:
             raise AttributeError("BlockStructure is immutable")
         object.__setattr__(self, name, value)
 
+    def __reduce__(self):  # pickling (process pools) rebuilds from the blocks
+        return (BlockStructure, (self.blocks,))
+
     @classmethod
     def from_rows(cls, rows) -> "BlockStructure":
         """Parse the μ-Tools row format (any array-like of ``[r, c]`` rows)."""

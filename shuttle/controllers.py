@@ -169,8 +169,21 @@ def make_k_h(case: "str | ActuatorCase" = "original") -> tuple[control.StateSpac
     return res.controller, meta
 
 
+def make_k_mu(case: "str | ActuatorCase" = "original") -> tuple[control.StateSpace, dict]:
+    """Design ``k_mu`` (complex D-K iteration, :func:`shuttle.designs.design_k_mu`) with provenance."""
+    from .designs import make_k_mu as _make
+    return _make(case)
+
+
+def make_k_x(case: "str | ActuatorCase" = "original") -> tuple[control.StateSpace, dict]:
+    """Design ``k_x`` (D-K for a reduced uncertainty level, :func:`shuttle.designs.design_k_x`)."""
+    from .designs import make_k_x as _make
+    return _make(case)
+
+
 #: name → function returning (controller, metadata). The D-K work registers k_x and k_mu here.
-DESIGNERS: dict[str, Callable[..., tuple[control.StateSpace, dict]]] = {"k_h": make_k_h}
+DESIGNERS: dict[str, Callable[..., tuple[control.StateSpace, dict]]] = {
+    "k_h": make_k_h, "k_mu": make_k_mu, "k_x": make_k_x}
 
 
 def regenerate(name: str, case: "str | ActuatorCase" = "original", *, directory: Path | None = None) -> Path:

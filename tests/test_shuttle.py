@@ -288,7 +288,8 @@ def test_save_load_roundtrip_and_missing_controller(tmp_path, k_h):
     assert back.input_labels == k_h.input_labels
     meta = controller_metadata("k_test", directory=tmp_path)
     assert meta["note"] == "roundtrip" and meta["order"] == 23 and "saved" in meta
-    with pytest.raises(ControllerNotFoundError, match="'k_mu' not found.*D-K"):
+    # a missing file names the controller and how to make it
+    with pytest.raises(ControllerNotFoundError, match="'k_mu' not found.*(regenerate k_mu|D-K)"):
         load_controller("k_mu", directory=tmp_path)
     with pytest.raises(FileNotFoundError):        # also an ordinary FileNotFoundError
         load_controller("k_x", directory=tmp_path)

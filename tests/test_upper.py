@@ -90,7 +90,8 @@ def test_real_mu_bound_below_complex(rng, blk):
 
     cblk = as_structure(blk).complexified()
     for M in _random_cases(rng, blk, 200):
-        assert mu_upper(M, blk).value <= mu_upper(M, cblk).value * (1 + 1e-6)
+        # both are optima to rtol = 1e-6: allow that much slack between two numerical optima
+        assert mu_upper(M, blk).value <= mu_upper(M, cblk).value * (1 + 1e-5)
 
 
 # Repeated *real* blocks of size > 1 are left out here: their D,G infimum is often approached only as

@@ -1,0 +1,506 @@
+"""Shared pieces of the shuttle experiments: settings and CLI, controllers, cached closed loops, job
+planning and running (serially or on a process pool), JSON writing, progress lines.
+
+Every analysis is a *task* ``(analysis, case, controller)`` computed by a pure function
+``compute(case, controller, settings, **extra) -> dict`` of its module (registered in :data:`ANALYSES`), so
+the same code runs in a standalone module (``python -m experiments.robust_performance``), in the cross-case
+study (``python -m experiments.compare``), serially or in forked worker processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import importlib
+import json
+import math
+import multiprocessing
+import os
+import sys
+import time
+import warnings
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+# One BLAS thread per process (see the Makefile) and a headless matplotlib, before numpy/matplotlib load
+# anything heavy in a fresh interpreter.
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+CASE_NAMES = ("original", "no_delay", "slow_actuators")
+CASE_LABELS = {"original": "original (delay, nominal actuators)",
+               "no_delay": "no delay (3.1)",
+               "slow_actuators": "actuators at 90% (3.2)"}
+CONTROLLERS = ("k_h", "k_x", "k_mu")
+RESYNTH = "k_h_resynth"
+ALL_CONTROLLERS = CONTROLLERS + (RESYNTH,)
+MU_ANALYSES = ("np", "rs_complex", "rs_real", "rp")
+
+#: analysis key → module implementing ``compute`` / ``write_case``
+ANALYSES = {
+    "np": "experiments.nominal_performance",
+    "rs_complex": "experiments.robust_stability_complex",
+    "rs_real": "experiments.robust_stability_real",
+    "rp": "experiments.robust_performance",
+    "wcperf": "experiments.performance_degradation",
+    "step": "experiments.time_response",
+}
+#: analyses run for the per-case re-synthesised k_h by default (wcperf costs ~30 s per controller)
+RESYNTH_ANALYSES = ("np", "rs_complex", "rs_real", "rp", "step")
+
+BLK_RS_COMPLEX = [[1, 1]] * 9
+BLK_RS_REAL = [[-1, 0]] * 9
+BLK_RP = [[-1, 0]] * 9 + [[6, 9]]
+
+BAND = (1.0, 50.0)          # rad/s: where the actuator cases differ (shared/reference, last section)
+DEFAULT_ALPHAS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.75, 1.0)
+LARGE = 1e300               # stands in for inf where a float is required
+
+T0 = time.perf_counter()
+
+
+def log(msg: str) -> None:
+    """A progress line with the elapsed wall time since the program started."""
+    print(f"[{time.perf_counter() - T0:7.1f}s] {msg}", flush=True)
+
+
+# --------------------------------------------------------------------------------------------------
+# settings
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything that changes the numbers (stored with every result)."""
+
+    points: int = 100                  # μ / σ̄ grid: log-spaced points wmin..wmax
+    wmin: float = 1e-2
+    wmax: float = 1e3
+    refine: bool = True                # golden-section refinement of the peak between grid points
+    lower: bool = True                 # μ lower bounds
+    grid_steps: int | None = 2         # mu_sweep: SDP steps per grid point (None: full accuracy)
+    wcperf_points: int = 24            # wcperf grid: 0 plus log-spaced points 1e-2..1e2
+    alphas: tuple = DEFAULT_ALPHAS
+    t_final: float = 10.0              # s, step responses
+    progress: bool = True              # mu_sweep progress bars
+    sweep_executor: str = "serial"     # mu_sweep's own executor inside a task ("serial" or "auto")
+
+    def omega(self) -> np.ndarray:
+        return np.logspace(math.log10(self.wmin), math.log10(self.wmax), int(self.points))
+
+    def wcperf_omega(self) -> np.ndarray:
+        return np.r_[0.0, np.logspace(-2, 2, int(self.wcperf_points))]
+
+    def as_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["alphas"] = list(self.alphas)
+        return d
+
+
+def parse_floats(text: str) -> tuple:
+    try:
+        vals = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+    if not vals:
+        raise argparse.ArgumentTypeError("empty list")
+    return vals
+
+
+def parse_names(allowed):
+    def parse(text: str) -> tuple:
+        names = tuple(x.strip() for x in text.split(",") if x.strip())
+        bad = [n for n in names if n not in allowed]
+        if bad or not names:
+            raise argparse.ArgumentTypeError(f"unknown name(s) {bad or text!r}; choose from {', '.join(allowed)}")
+        return names
+    return parse
+
+
+def add_common_arguments(p: argparse.ArgumentParser, *, points_default: int = 100) -> None:
+    p.add_argument("--out", default="results", type=Path, help="output directory (default: results)")
+    p.add_argument("--points", type=int, default=points_default,
+                   help=f"frequency points, log-spaced 1e-2..1e3 rad/s (default {points_default})")
+    p.add_argument("--wmin", type=float, default=1e-2, help="lowest grid frequency, rad/s")
+    p.add_argument("--wmax", type=float, default=1e3, help="highest grid frequency, rad/s")
+    p.add_argument("--cases", type=parse_names(CASE_NAMES), default=CASE_NAMES,
+                   help="comma-separated actuator cases (default: all three)")
+    p.add_argument("--controllers", type=parse_names(CONTROLLERS), default=CONTROLLERS,
+                   help="comma-separated stored controllers (default: k_h,k_x,k_mu; missing ones are skipped)")
+    p.add_argument("--no-resynth", action="store_true", help="do not re-synthesise k_h per case (k_h_resynth)")
+    p.add_argument("--no-refine", action="store_true", help="no peak refinement between grid points")
+    p.add_argument("--no-lower", action="store_true", help="skip the μ lower bounds")
+    p.add_argument("--grid-steps", type=int, default=2,
+                   help="SDP steps per grid point in mu_sweep (0: full accuracy everywhere; default 2)")
+    p.add_argument("--wcperf-points", type=int, default=24,
+                   help="wcperf grid: 0 plus N log-spaced points 1e-2..1e2 rad/s (default 24)")
+    p.add_argument("--alphas", type=parse_floats, default=DEFAULT_ALPHAS,
+                   help="wcperf uncertainty levels, comma-separated (default 0,.1,.2,.3,.4,.5,.75,1)")
+    p.add_argument("--t-final", type=float, default=10.0, help="step-response length, s (default 10)")
+    p.add_argument("--parallel", choices=("jobs", "sweep", "serial"), default="jobs",
+                   help="jobs: a 2-process pool over (analysis, case, controller) tasks, serial mu_sweep inside "
+                        "(default); sweep: tasks one after another, each mu_sweep on its own process pool; "
+                        "serial: one process")
+    p.add_argument("--workers", type=int, default=2, help="processes for --parallel jobs (default 2)")
+    p.add_argument("--bars", action="store_true",
+                   help="mu_sweep progress bars also inside pool workers (they interleave)")
+    p.add_argument("--quiet", action="store_true", help="no mu_sweep progress bars")
+
+
+def settings_from_args(args) -> Settings:
+    alphas = tuple(sorted(set(float(a) for a in args.alphas)))
+    if alphas[0] != 0.0:
+        alphas = (0.0,) + alphas
+    bars = not args.quiet and (args.parallel != "jobs" or args.bars)
+    return Settings(points=args.points, wmin=args.wmin, wmax=args.wmax, refine=not args.no_refine,
+                    lower=not args.no_lower, grid_steps=None if args.grid_steps <= 0 else args.grid_steps,
+                    wcperf_points=args.wcperf_points, alphas=alphas, t_final=args.t_final, progress=bars,
+                    sweep_executor="auto" if args.parallel == "sweep" else "serial")
+
+
+# --------------------------------------------------------------------------------------------------
+# controllers and closed loops (cached per process)
+
+@functools.lru_cache(maxsize=None)
+def _resynth(case: str):
+    import shuttle
+    res = shuttle.design_k_h(case)
+    return res.controller, {"gamma": float(res.gamma), "gamma_lower": float(res.gamma_lower),
+                            "order": int(res.controller.nstates), "source": f"shuttle.design_k_h({case!r})"}
+
+
+@functools.lru_cache(maxsize=None)
+def _stored(name: str):
+    import shuttle
+    K = shuttle.load_controller(name)
+    try:
+        meta = shuttle.controller_metadata(name)
+    except Exception:  # noqa: BLE001 - provenance only
+        meta = {}
+    info = {"order": int(K.nstates), "source": f"shuttle/data/{name}.npz",
+            "designed_on": (meta.get("case") or {}).get("name", "original")}
+    if isinstance(meta.get("gamma"), (int, float)):
+        info["gamma"] = float(meta["gamma"])
+    return K, info
+
+
+def controller(name: str, case: str):
+    """``(K, info)`` for a stored controller (designed on the original case) or ``k_h_resynth`` (designed on
+    ``case``). Raises ``shuttle.ControllerNotFoundError`` for a stored controller that does not exist yet."""
+    if name == RESYNTH:
+        return _resynth(case)
+    return _stored(name)
+
+
+@functools.lru_cache(maxsize=None)
+def closed_loop(case: str, name: str):
+    """The 18×15 closed loop ``closed_loop(olic(case), K)`` (cached)."""
+    import shuttle
+    K, _ = controller(name, case)
+    return shuttle.closed_loop(shuttle.olic(case), K)
+
+
+def available_controllers(names) -> list[str]:
+    """The stored controllers among ``names`` that can be loaded; prints a clear line for the others."""
+    import shuttle
+    have = []
+    for n in names:
+        try:
+            _stored(n)
+            have.append(n)
+        except shuttle.ControllerNotFoundError as exc:
+            log(f"SKIP controller {n}: {exc}")
+    return have
+
+
+def resynth_is_stored_k_h(case: str) -> bool:
+    """True when the per-case re-synthesis reproduces the stored k_h exactly (the original case): its
+    results are then copied instead of recomputed."""
+    try:
+        K0, info = _stored("k_h")
+    except Exception:  # noqa: BLE001
+        return False
+    if info.get("designed_on", "original") != case:
+        return False
+    K1, _ = _resynth(case)
+    mats = [(np.asarray(getattr(K0, m)), np.asarray(getattr(K1, m))) for m in "ABCD"]
+    return all(a.shape == b.shape and np.allclose(a, b, rtol=0, atol=1e-12) for a, b in mats)
+
+
+def perturbed_stable(sys, delta) -> tuple[bool, float]:
+    """Is the closed loop stable with its first 9 channels closed by the real ``diag(delta)``? Returns
+    ``(stable, max real part of the poles)``."""
+    from mubounds.frequency import state_space_data
+    A, B, C, D = state_space_data(sys)
+    n = len(delta)
+    Dl = np.diag(np.asarray(delta, float))
+    loop = np.eye(n) - D[:n, :n] @ Dl
+    if np.linalg.cond(loop) > 1e12:
+        return False, math.inf
+    Acl = A + B[:, :n] @ Dl @ np.linalg.solve(loop, C[:n])
+    m = float(np.max(np.linalg.eigvals(Acl).real))
+    return m < 0, m
+
+
+# --------------------------------------------------------------------------------------------------
+# JSON
+
+def jsonable(obj):
+    """Plain JSON types: numpy → python; inf → "inf"/"-inf"; NaN → None (strict JSON, no NaN literals)."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer, int)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        x = float(obj)
+        if math.isnan(x):
+            return None
+        if math.isinf(x):
+            return "inf" if x > 0 else "-inf"
+        return x
+    if isinstance(obj, complex):
+        return [jsonable(obj.real), jsonable(obj.imag)]
+    if obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, Path):
+        return str(obj)
+    return str(obj)
+
+
+def finite(x, default: float = LARGE) -> float:
+    """A finite float for fields that must be one (inf → ``LARGE``, NaN → ``default``)."""
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return float(default)
+    if math.isnan(x):
+        return float(default)
+    if math.isinf(x):
+        return LARGE if x > 0 else -LARGE
+    return x
+
+
+def num(x) -> float:
+    """Inverse of :func:`jsonable` for one number: "inf" → inf, None → NaN."""
+    if x is None:
+        return math.nan
+    if isinstance(x, str):
+        return float(x)
+    return float(x)
+
+
+def write_json(path: Path, data) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(jsonable(data), indent=1, allow_nan=False)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(text + "\n")
+    tmp.replace(path)
+    return path
+
+
+# --------------------------------------------------------------------------------------------------
+# tasks
+
+@dataclass(frozen=True)
+class Task:
+    analysis: str
+    case: str
+    controller: str
+    extra: dict = field(default_factory=dict, hash=False, compare=False)
+
+    @property
+    def label(self) -> str:
+        return f"{self.analysis:<10} {self.case}/{self.controller}"
+
+
+def module(analysis: str):
+    return importlib.import_module(ANALYSES[analysis])
+
+
+def run_task(task: Task, settings: Settings) -> dict:
+    """Compute one task (in this process): the analysis module's ``compute``, timed; errors are caught and
+    returned as ``{"error": ...}`` so one failure does not stop the study."""
+    t = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # MuSolverWarning per fallback point: counted in the results
+            res = module(task.analysis).compute(task.case, task.controller, settings, **task.extra)
+    except Exception as exc:  # noqa: BLE001 - reported, the study goes on
+        import traceback
+        res = {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
+    res.update(analysis=task.analysis, case=task.case, controller=task.controller,
+               elapsed=time.perf_counter() - t, pid=os.getpid())
+    return res
+
+
+def _summary_line(res: dict) -> str:
+    if "error" in res:
+        return f"ERROR {res['error']}"
+    if "upper" in res and isinstance(res.get("upper"), (int, float)):
+        return f"peak {res['upper']:.4g} (lower {res.get('lower', float('nan')):.4g}) at {res['omega']:.3g} rad/s"
+    return res.get("line", "done")
+
+
+def run_tasks(tasks: list[Task], settings: Settings, *, parallel: str = "jobs", workers: int = 2,
+              followup=None) -> dict:
+    """Run ``tasks``; returns ``{(analysis, case, controller): result}``.
+
+    ``parallel="jobs"``: a process pool (fork) of ``workers`` over the tasks, biggest first;
+    ``"sweep"``/``"serial"``: one after another in this process (``settings.sweep_executor`` says whether
+    each mu_sweep uses its own pool). ``followup(task, result) -> list[Task]`` may add tasks when one
+    finishes (the time responses wait for the worst-case perturbation of their wcperf task).
+    """
+    results: dict = {}
+    order = {"rp": 0, "wcperf": 1, "rs_real": 2, "rs_complex": 3, "np": 4, "step": 5}
+    pending = sorted(tasks, key=lambda t: order.get(t.analysis, 9))
+    total = [len(pending)]
+    t0 = time.perf_counter()
+
+    def finished(task, res):
+        results[(task.analysis, task.case, task.controller)] = res
+        log(f"done  {task.label:<34} {_summary_line(res)}  ({res['elapsed']:.1f}s) "
+            f"[{len(results)}/{total[0]}]")
+        new = list(followup(task, res)) if followup else []
+        total[0] += len(new)
+        return new
+
+    if parallel == "jobs" and workers > 1 and len(pending) > 1:
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futs = {}
+            for task in pending:
+                log(f"start {task.label}")
+                futs[pool.submit(run_task, task, settings)] = task
+            while futs:
+                done, _ = wait(list(futs), return_when=FIRST_COMPLETED)
+                for f in done:
+                    task = futs.pop(f)
+                    for nt in finished(task, f.result()):
+                        log(f"start {nt.label}")
+                        futs[pool.submit(run_task, nt, settings)] = nt
+    else:
+        queue = list(pending)
+        while queue:
+            task = queue.pop(0)
+            log(f"start {task.label}")
+            queue.extend(finished(task, run_task(task, settings)))
+    log(f"{len(results)} tasks in {time.perf_counter() - t0:.1f}s ({parallel}"
+        f"{f', {workers} workers' if parallel == 'jobs' else ''})")
+    return results
+
+
+def plan(analyses, cases, controllers, *, resynth: bool = True, resynth_analyses=RESYNTH_ANALYSES):
+    """Tasks for every (analysis, case, controller) plus ``k_h_resynth`` per case for ``resynth_analyses``;
+    returns ``(tasks, aliases)`` where ``aliases[(case, "k_h_resynth")] = "k_h"`` marks a re-synthesis
+    identical to the stored k_h (its results are copied, not recomputed)."""
+    tasks, aliases = [], {}
+    for case in cases:
+        names = list(controllers)
+        if resynth:
+            if "k_h" in controllers and resynth_is_stored_k_h(case):
+                aliases[(case, RESYNTH)] = "k_h"
+            else:
+                names.append(RESYNTH)
+        for a in analyses:
+            if a == "step":
+                continue  # added by the caller (they depend on wcperf)
+            for n in names:
+                if n == RESYNTH and a not in resynth_analyses:
+                    continue
+                tasks.append(Task(a, case, n))
+    return tasks, aliases
+
+
+def apply_aliases(results: dict, aliases: dict) -> None:
+    for (case, name), src in aliases.items():
+        for (a, c, n), res in list(results.items()):
+            if c == case and n == src:
+                r = dict(res)
+                r.update(controller=name, alias_of=src, elapsed=0.0)
+                results[(a, case, name)] = r
+
+
+def by_case(results: dict, analysis: str) -> dict:
+    """``{case: {controller: result}}`` for one analysis (errors dropped)."""
+    out: dict = {}
+    for (a, c, n), r in results.items():
+        if a == analysis and "error" not in r:
+            out.setdefault(c, {})[n] = r
+    return out
+
+
+def controller_order(names) -> list[str]:
+    return sorted(names, key=lambda n: ALL_CONTROLLERS.index(n) if n in ALL_CONTROLLERS else 99)
+
+
+# --------------------------------------------------------------------------------------------------
+# standalone analysis modules
+
+def analysis_main(analysis: str, argv=None, *, description: str = "") -> int:
+    """``python -m experiments.<module> --out DIR --points N --cases ...`` for one analysis: compute it for
+    every case and controller and write ``DIR/<case>/<analysis>.json`` and its figure(s)."""
+    p = argparse.ArgumentParser(prog=f"python -m {ANALYSES[analysis]}", description=description)
+    add_common_arguments(p)
+    args = p.parse_args(argv)
+    settings = settings_from_args(args)
+    mod = module(analysis)
+    controllers = available_controllers(args.controllers)
+    log(f"{analysis}: cases {', '.join(args.cases)}; controllers {', '.join(controllers) or 'none'}"
+        f"{'' if args.no_resynth else ' + ' + RESYNTH}; {settings.points} points")
+    want = ("wcperf", "step") if analysis == "step" else (analysis,)
+    tasks, aliases = plan(want, args.cases, controllers, resynth=not args.no_resynth)
+    followup = None
+    if analysis == "step":
+        followup = step_followup(aliases)
+        if not args.no_resynth:
+            for case in args.cases:
+                if (case, RESYNTH) not in aliases:
+                    tasks.append(Task("step", case, RESYNTH))
+    results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers, followup=followup)
+    apply_aliases(results, aliases)
+    report_errors(results)
+    for case in args.cases:
+        for a in want:
+            res = by_case(results, a).get(case, {})
+            if res:
+                for path in module(a).write_case(case, res, Path(args.out), settings):
+                    log(f"wrote {path}")
+    return 0
+
+
+def step_followup(aliases):
+    """Follow-up rule: when a wcperf task finishes, run the step responses with its worst-case δ."""
+    def followup(task, res):
+        if task.analysis != "wcperf":
+            return []
+        wd = None if "error" in res else {"worst_delta": res.get("worst_delta"),
+                                          "alpha_max": res.get("alpha", [1.0])[-1]}
+        return [Task("step", task.case, task.controller, extra={"wcperf": wd})]
+    return followup
+
+
+def report_errors(results: dict) -> list[str]:
+    errs = []
+    for key, r in results.items():
+        if "error" in r:
+            errs.append(f"{'/'.join(key)}: {r['error']}")
+            log(f"ERROR in {'/'.join(key)}: {r['error']}")
+            if os.environ.get("EXPERIMENTS_DEBUG"):
+                print(r.get("traceback", ""), file=sys.stderr)
+    return errs
+
+
+def case_dir(out: Path, case: str) -> Path:
+    d = Path(out) / case
+    d.mkdir(parents=True, exist_ok=True)
+    return d

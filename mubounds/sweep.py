@@ -1,0 +1,231 @@
+r"""μ over frequency: upper and lower bounds on a grid, the peak refined between grid points.
+
+``mu_sweep(sys, blk, omega)`` evaluates ``μ_Δ(M(jω))`` bounds at every ω (warm-starting each point from
+its neighbour, in contiguous chunks on an executor), then refines the peak of the upper bound by a
+golden-section search in ``log ω`` between the grid neighbours of the maximum, so the reported peak does not
+depend on a coarse grid. The worst-case Δ is the lower-bound witness at the frequency of the largest lower
+bound: ``I − M(jω*)Δ`` is singular and ``σ̄(Δ) = 1/μ_lower``.
+"""
+
+from __future__ import annotations
+
+import sys as _sys
+import time
+from concurrent.futures import Executor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .api import mu_lower, mu_upper
+from .errors import MuInputError
+from .frequency import check_stable, frequency_response
+from .parallel import chunks, default_executor
+from .results import LowerBound, UpperBound
+from .structure import BlockStructure, as_structure
+from .validation import as_matrix_stack, check_frequencies
+
+GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Bounds per frequency and the peak. ``upper``/``lower`` are arrays over ``omega``; ``peak`` is the
+    (refined) largest upper bound at ``peak_omega``; ``peak_lower`` the largest lower bound found (at
+    ``peak_lower_omega``, witness ``peak_delta``). ``fallback_points`` lists the grid indices whose upper bound
+    fell back to a weaker certified method."""
+
+    omega: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
+    upper_points: tuple = field(repr=False)
+    lower_points: tuple = field(repr=False)
+    peak: float = 0.0
+    peak_omega: float = 0.0
+    peak_upper_point: UpperBound | None = field(default=None, repr=False)
+    peak_lower: float = 0.0
+    peak_lower_omega: float = 0.0
+    peak_delta: np.ndarray | None = field(default=None, repr=False)
+    peak_lower_point: LowerBound | None = field(default=None, repr=False)
+    refined: bool = False
+    peak_at_edge: bool = False
+    fallback_points: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    elapsed: float = 0.0
+
+    def verify(self) -> bool:
+        """Re-check every certificate (upper scalings and lower witnesses), grid and peak."""
+        pts = list(self.upper_points) + list(self.lower_points)
+        pts += [p for p in (self.peak_upper_point, self.peak_lower_point) if p is not None]
+        return all(bool(p.verify()) for p in pts)
+
+
+class Progress:
+    """A one-line progress bar on stderr (no dependency); silent when disabled."""
+
+    def __init__(self, total: int, label: str, enabled: bool):
+        self.total, self.label, self.enabled, self.done = total, label, enabled, 0
+        self.t0 = time.perf_counter()
+        self._draw()
+
+    def advance(self, k: int = 1) -> None:
+        self.done += k
+        self._draw()
+
+    def _draw(self) -> None:
+        if not self.enabled:
+            return
+        width = 28
+        frac = self.done / max(self.total, 1)
+        bar = "#" * int(round(width * frac))
+        _sys.stderr.write(f"\r  {self.label:<28} [{bar:<{width}}] {self.done}/{self.total} "
+                          f"{time.perf_counter() - self.t0:5.1f}s")
+        if self.done >= self.total:
+            _sys.stderr.write("\n")
+        _sys.stderr.flush()
+
+
+def _evaluate_chunk(M: np.ndarray, blk: BlockStructure, upper_opts: dict, lower_opts: dict | None):
+    """Bounds on a contiguous chunk (runs in a worker process)."""
+    up = mu_upper(M, blk, **upper_opts)
+    lo = mu_lower(M, blk, **lower_opts) if lower_opts is not None else None
+    return up.points, (lo.points if lo is not None else None)
+
+
+def _golden_max(f, a: float, b: float, fa: float, fb: float, fm: tuple[float, float], evals: int):
+    """Maximise f on [a, b] (log ω) by golden section from an interior point ``fm = (x, f(x))``;
+    returns the best (x, value, payload) seen."""
+    best = max([(a, fa, None), (b, fb, None), (fm[0], fm[1], None)], key=lambda t: t[1])
+    x1, x2 = b - GOLDEN * (b - a), a + GOLDEN * (b - a)
+    v1, p1 = f(x1)
+    v2, p2 = f(x2)
+    seen = [(x1, v1, p1), (x2, v2, p2)]
+    for _ in range(max(0, evals - 2)):
+        if v1 > v2:
+            b, x2, v2, p2 = x2, x1, v1, p1
+            x1 = b - GOLDEN * (b - a)
+            v1, p1 = f(x1)
+            seen.append((x1, v1, p1))
+        else:
+            a, x1, v1, p1 = x1, x2, v2, p2
+            x2 = a + GOLDEN * (b - a)
+            v2, p2 = f(x2)
+            seen.append((x2, v2, p2))
+    cand = max(seen, key=lambda t: t[1])
+    return cand if cand[1] > best[1] else best
+
+
+def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool = True,
+             method: str = "lmi", executor: Executor | str | None = "auto", progress: bool = False,
+             label: str = "mu sweep", check_stability: bool = True, refine_evals: int = 10, seed: int = 0,
+             grid_steps: int | None = 2, polish: int = 3,
+             upper_options: dict | None = None, lower_options: dict | None = None) -> SweepResult:
+    r"""Bounds on ``μ_Δ(M(jω))`` over a frequency grid, with the peak refined between grid points.
+
+    ``sys_or_data``: a python-control system (its nominal stability is checked first: μ is meaningless
+    otherwise) or an (nw, p, m) frequency-response array on ``omega`` (no refinement then). ``blk``: the
+    block structure. Grid points get at most ``grid_steps`` SDP steps after the BFGS warm start (each a
+    certified bound, typically within 1e-4 of the LMI optimum); the ``polish`` largest local maxima and the
+    refined peak are then solved to full accuracy (``grid_steps=None``: every point at full accuracy).
+    ``executor``: ``"auto"`` (a process pool on all cores for grids of ≥ 16 points),
+    ``"serial"``/``None``, or any ``concurrent.futures.Executor`` (e.g. ``dask.distributed``'s
+    ``client.get_executor()``); results are identical whichever runs them.
+    """
+    s = as_structure(blk)
+    t0 = time.perf_counter()
+    import control
+
+    if isinstance(sys_or_data, (control.StateSpace, control.TransferFunction)):
+        if omega is None:
+            omega = np.logspace(-2, 3, 100)
+        w = check_frequencies(omega)
+        if check_stability:
+            check_stable(sys_or_data, "closed loop")
+        data = frequency_response(sys_or_data, w)
+    else:
+        if omega is None:
+            raise MuInputError("omega is required when frequency-response data is given")
+        w = check_frequencies(omega)
+        data = np.asarray(sys_or_data)
+        if data.ndim != 3 or data.shape[0] != w.size:
+            raise MuInputError(f"frequency-response data must be (nw, p, m) with nw = len(omega) = {w.size}, "
+                               f"got shape {data.shape}")
+        refine = False
+    data, _ = as_matrix_stack(data, s, "frequency response")
+    full_opts = dict(method=method, **(upper_options or {}))
+    uopts = dict(full_opts)
+    if grid_steps is not None and method == "lmi":
+        uopts["max_steps"] = min(int(grid_steps), uopts.get("max_steps", 30))
+    lopts = dict(seed=seed, **(lower_options or {})) if lower else None
+
+    if executor == "auto":
+        executor = default_executor() if len(w) >= 16 else None
+    elif executor == "serial":
+        executor = None
+    nparts = 1 if executor is None else max(1, getattr(executor, "_max_workers", 2)) * 2
+    parts = chunks(len(w), nparts)
+    bar = Progress(len(w) + (refine_evals if refine else 0), label, progress)
+    ups: list = [None] * len(w)
+    los: list = [None] * len(w)
+    if executor is None:
+        for r in parts:
+            u, l = _evaluate_chunk(data[r.start:r.stop], s, uopts, lopts)
+            ups[r.start:r.stop] = u
+            if l is not None:
+                los[r.start:r.stop] = l
+            bar.advance(len(r))
+    else:
+        futs = {executor.submit(_evaluate_chunk, data[r.start:r.stop], s, uopts, lopts): r for r in parts}
+        from concurrent.futures import as_completed
+
+        for fut in as_completed(futs):
+            r = futs[fut]
+            u, l = fut.result()
+            ups[r.start:r.stop] = u
+            if l is not None:
+                los[r.start:r.stop] = l
+            bar.advance(len(r))
+    upper = np.array([p.value for p in ups])
+    if uopts != full_opts and polish > 0:
+        # full accuracy where it matters: the largest local maxima of the grid curve
+        is_max = np.r_[True, upper[1:] >= upper[:-1]] & np.r_[upper[:-1] >= upper[1:], True]
+        for i in sorted(np.flatnonzero(is_max), key=lambda i: -upper[i])[:polish]:
+            ups[i] = mu_upper(data[i], s, start=ups[i].scalings, **full_opts)
+            upper[i] = ups[i].value
+    lowv = np.array([p.value for p in los]) if lower else np.zeros_like(upper)
+    k = int(np.argmax(upper))
+    peak, peak_w, peak_pt = float(upper[k]), float(w[k]), ups[k]
+    at_edge = k in (0, len(w) - 1)
+    refined = False
+    best_lower_pt = los[int(np.argmax(lowv))] if lower else None
+    best_lower_w = float(w[int(np.argmax(lowv))]) if lower else 0.0
+
+    if refine and len(w) >= 3 and not at_edge and w[k - 1] > 0:
+        def f(x, start=peak_pt.scalings):
+            Mx = frequency_response(sys_or_data, [np.exp(x)])[0]
+            u = mu_upper(Mx, s, start=start, **uopts)
+            bar.advance()
+            return u.value, u
+
+        xa, xb, xm = np.log(w[k - 1]), np.log(w[k + 1]), np.log(w[k])
+        x, v, pt = _golden_max(f, xa, xb, upper[k - 1], upper[k + 1], (xm, upper[k]), refine_evals)
+        bar.done = bar.total - 1
+        bar.advance()
+        if pt is not None and v > peak:
+            Mx = frequency_response(sys_or_data, [np.exp(x)])[0]
+            pt = mu_upper(Mx, s, start=pt.scalings, **full_opts)  # the reported peak: full accuracy
+            if pt.value > peak:
+                peak, peak_w, peak_pt, refined = float(pt.value), float(np.exp(x)), pt, True
+        if lower:
+            Mp = frequency_response(sys_or_data, [peak_w])[0]
+            lp = mu_lower(Mp, s, warm_start=False, **(lopts or {}))
+            if lp.value > best_lower_pt.value:
+                best_lower_pt, best_lower_w = lp, peak_w
+    elif progress:
+        bar.done = bar.total - 1
+        bar.advance()
+    fb = np.array([i for i, p in enumerate(ups) if p.fallback], dtype=int)
+    return SweepResult(
+        omega=w, upper=upper, lower=lowv, upper_points=tuple(ups), lower_points=tuple(los) if lower else (),
+        peak=peak, peak_omega=peak_w, peak_upper_point=peak_pt,
+        peak_lower=float(best_lower_pt.value) if lower else 0.0, peak_lower_omega=best_lower_w,
+        peak_delta=best_lower_pt.delta if lower else None, peak_lower_point=best_lower_pt,
+        refined=refined, peak_at_edge=at_edge, fallback_points=fb, elapsed=time.perf_counter() - t0)

@@ -1,0 +1,259 @@
+r"""μ-synthesis designs for the shuttle: ``k_mu`` (complex D-K iteration) and ``k_x`` (the k_h/k_mu tradeoff).
+
+``k_mu`` — D-K iteration (:func:`mubounds.dkit.dk_iteration`) on ``olic(case)`` with the 9 real aero
+uncertainties treated as complex scalars and the 6×9 complex performance block,
+``blk = [[1, 1]] * 9 + [[6, 9]]`` (complex D-K: the real structure is only used in the analysis). D-step on
+:data:`DSTEP_OMEGA` (70 points, 1e-3 … 1e3 rad/s, so that a low-frequency peak just below the analysis
+grid is seen), D-fits of order 0–4 per channel, K-step 1 % above the verified γ optimum. The best iterate
+(by the peak complex μ on the D-step grid) is reduced by balanced truncation to the smallest of
+:data:`REDUCE_ORDERS` whose peak complex μ stays within ``reduce_tol`` (1 %) of the full-order one.
+
+``k_x`` — the documented tradeoff between ``k_h`` (best nominal performance, no robustness) and ``k_mu``
+(best robust performance): the same D-K iteration designed for a *reduced* aero uncertainty level, i.e.
+``olic`` with the 9 uncertainty input channels scaled by ``alpha`` (default :data:`K_X_ALPHA`), so the
+controller robustly handles only ``alpha`` × the modelled uncertainty and spends the rest on nominal
+performance. It is analysed, like every controller, on the *unscaled* ``olic``. Tradeoffs that do not
+work (shared/reference/synthesis-notes.md): an early D-K iterate (worse nominal performance than later
+iterates, so no NP/RP tradeoff), and H∞ with the uncertainty channels simply scaled or a constant D
+(RP 2.3–6.5).
+
+:func:`analyse` computes the four figures of merit of a controller on the original (or any) case, on a
+dense grid: nominal performance (peak σ̄ of closed-loop outputs 10–18 × inputs 10–15), robust stability
+against complex and real aero uncertainty (μ upper bounds of the 9×9 channel block with ``[[1, 1]] * 9`` and
+``[[-1, 0]] * 9``) and robust performance with the mixed structure ``[[-1, 0]] * 9 + [[6, 9]]``.
+
+Regenerate the stored controllers with::
+
+    python -m shuttle.controllers --regenerate k_mu
+    python -m shuttle.controllers --regenerate k_x
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from mubounds.api import mu_lower, mu_upper
+from mubounds.dkit import DKResult, dk_iteration
+from mubounds.errors import MuSolverWarning
+from mubounds.hinf import frequency_response
+
+from .actuators import ActuatorCase, get_case
+from .interconnection import (CL_PERF_IN, CL_PERF_OUT, CL_PERT, CONTROLS, MEASUREMENTS, NCON, NMEAS,
+                              closed_loop, olic)
+
+#: D-K structure: aero uncertainties as complex scalars + the 6×9 performance block.
+DK_BLK = [[1, 1]] * 9 + [[6, 9]]
+#: Analysis structures.
+RP_BLK = [[-1, 0]] * 9 + [[6, 9]]
+RS_REAL_BLK = [[-1, 0]] * 9
+RS_COMPLEX_BLK = [[1, 1]] * 9
+RP_COMPLEX_BLK = DK_BLK
+
+#: D-step grid of the designs.
+DSTEP_OMEGA = np.logspace(-3, 3, 70)
+#: Analysis grid (the seed's range, 200 points).
+ANALYSIS_OMEGA = np.logspace(-2, 3, 200)
+#: Balanced-truncation orders tried on the best D-K iterate.
+REDUCE_ORDERS = (16, 18, 20, 22, 24, 28, 32)
+#: Aero uncertainty level k_x is designed for (fraction of the modelled uncertainty).
+K_X_ALPHA = 0.6
+#: Default D-K settings.
+DK_ITERATIONS = 5
+FIT_ORDERS = (0, 1, 2, 3, 4)
+
+
+@dataclass(frozen=True)
+class Design:
+    """A D-K design: ``controller`` (reduced, what is stored), ``full_controller`` (best D-K iterate),
+    the :class:`~mubounds.dkit.DKResult` and the provenance ``meta`` (JSON-serialisable)."""
+
+    name: str
+    controller: control.StateSpace = field(repr=False)
+    full_controller: control.StateSpace = field(repr=False)
+    dk: DKResult = field(repr=False)
+    meta: dict = field(repr=False)
+
+
+def uncertainty_scaled_olic(case: "str | ActuatorCase" = "original", alpha: float = 1.0) -> control.StateSpace:
+    """``olic(case)`` with its 9 perturbation *inputs* scaled by ``alpha`` (the aero uncertainty weight
+    ``W_L`` times alpha: the uncertainty the design sees is ``alpha`` × the modelled one)."""
+    P = olic(case)
+    if alpha == 1.0:
+        return P
+    b, d = np.array(P.B, float), np.array(P.D, float)
+    b[:, CL_PERT] *= alpha
+    d[:, CL_PERT] *= alpha
+    return control.ss(P.A, b, P.C, d, inputs=list(P.input_labels), outputs=list(P.output_labels),
+                      states=list(P.state_labels), name=f"{P.name}_unc{alpha:g}")
+
+
+def _reduce(dk: DKResult, reduce_tol: float):
+    """Smallest reduced order within ``reduce_tol`` of the full-order peak μ (full order if none)."""
+    full = dk.mu_peak
+    ok = [r for r in dk.reductions if r.stable and r.mu_peak <= (1.0 + reduce_tol) * full]
+    if not ok:
+        return dk.controller, None
+    best = min(ok, key=lambda r: r.order)
+    return best.controller, best
+
+
+def _design(name: str, case, alpha: float, *, iterations: int, omega, fit_orders, reduce_orders,
+            reduce_tol: float, verbose: bool, description: str) -> Design:
+    case = get_case(case)
+    omega = DSTEP_OMEGA if omega is None else np.asarray(omega, float)
+    P = uncertainty_scaled_olic(case, alpha)
+    t0 = time.perf_counter()
+    dk = dk_iteration(P, DK_BLK, NMEAS, NCON, omega, iterations=iterations, fit_orders=fit_orders,
+                      reduce_orders=reduce_orders, verbose=verbose)
+    K, red = _reduce(dk, reduce_tol)
+    K = control.ss(K.A, K.B, K.C, K.D, inputs=list(MEASUREMENTS), outputs=list(CONTROLS),
+                   states=[f"k{i}" for i in range(K.nstates)], name=name)
+    Kfull = dk.controller
+    Kfull = control.ss(Kfull.A, Kfull.B, Kfull.C, Kfull.D, inputs=list(MEASUREMENTS), outputs=list(CONTROLS),
+                       states=[f"k{i}" for i in range(Kfull.nstates)], name=f"{name}_full")
+    best = dk.records[dk.best_iteration]
+    meta = {
+        "description": description,
+        "method": ("mubounds.dkit.dk_iteration: complex D-K iteration; K-step slycot.sb10fd via "
+                   "mubounds.hinf.hinfsyn_bisect on D_L P D_R^-1 (gamma bracketed to 0.4 %, synthesised 1 % "
+                   "above), D-step mubounds.mu_upper (LMI) with blk [[1,1]]*9+[[6,9]], D fits k*prod(s+z)/"
+                   "prod(s+p) (log least squares, then joint refinement of the scaled peak ratio), orders "
+                   "chosen per channel; best iterate by peak complex mu; balanced truncation (control.balred)"),
+        "command": f"python -m shuttle.controllers --regenerate {name} --case {case.name}",
+        "case": case.describe(),
+        "design_plant": ("olic(case)" if alpha == 1.0 else
+                         f"olic(case) with the 9 aero-uncertainty input channels scaled by alpha = {alpha:g}"),
+        "uncertainty_scale": alpha,
+        "dk_blk": DK_BLK,
+        "dstep_omega": {"min": float(omega.min()), "max": float(omega.max()), "points": int(omega.size),
+                        "spacing": "log"},
+        "fit_orders_candidates": list(fit_orders),
+        "iterations": [r.as_dict() for r in dk.records],
+        "iterations_table": dk.table(),
+        "best_iteration": dk.best_iteration,
+        "gamma": best.gamma,
+        "gamma_opt": best.gamma_opt,
+        "peak": best.mu_peak,
+        "complex_mu_peak_full": best.mu_peak,
+        "full_order": int(Kfull.nstates),
+        "fit_orders": list(best.fit_orders),
+        "reduction": [{"order": r.order, "complex_mu_peak": r.mu_peak, "stable": r.stable}
+                      for r in dk.reductions],
+        "reduced_order": int(K.nstates),
+        "complex_mu_peak_reduced": None if red is None else red.mu_peak,
+        "reduce_tol": reduce_tol,
+        "design_seconds": time.perf_counter() - t0,
+    }
+    return Design(name, K, Kfull, dk, meta)
+
+
+def design_k_mu(case: "str | ActuatorCase" = "original", *, iterations: int = DK_ITERATIONS, omega=None,
+                fit_orders=FIT_ORDERS, reduce_orders=REDUCE_ORDERS, reduce_tol: float = 0.01,
+                verbose: bool = True) -> Design:
+    """``k_mu``: complex D-K on ``olic(case)`` (module docstring). Takes ~5–10 minutes."""
+    return _design("k_mu", case, 1.0, iterations=iterations, omega=omega, fit_orders=fit_orders,
+                   reduce_orders=reduce_orders, reduce_tol=reduce_tol, verbose=verbose,
+                   description="mu-synthesis controller k_mu: complex D-K iteration on olic (aero "
+                               "uncertainty as complex scalars + 6x9 performance block), balanced truncation")
+
+
+def design_k_x(case: "str | ActuatorCase" = "original", *, alpha: float = K_X_ALPHA,
+               iterations: int = DK_ITERATIONS, omega=None, fit_orders=FIT_ORDERS,
+               reduce_orders=REDUCE_ORDERS, reduce_tol: float = 0.01, verbose: bool = True) -> Design:
+    """``k_x``: the k_h/k_mu tradeoff, complex D-K for ``alpha`` × the aero uncertainty (module docstring)."""
+    return _design("k_x", case, alpha, iterations=iterations, omega=omega, fit_orders=fit_orders,
+                   reduce_orders=reduce_orders, reduce_tol=reduce_tol, verbose=verbose,
+                   description=(f"tradeoff controller k_x: complex D-K iteration designed for {alpha:g} x the "
+                                "aero uncertainty (better nominal, worse robust performance than k_mu)"))
+
+
+# --------------------------------------------------------------------------------------------------
+# analysis
+
+def _peak(values, omega):
+    k = int(np.argmax(values))
+    return float(values[k]), float(omega[k]), k
+
+
+def analyse(K: control.StateSpace, case: "str | ActuatorCase" = "original", omega=None, *,
+            lower: bool = False, edge_check: bool = True, verbose: bool = False) -> dict:
+    """NP, RS (complex, real) and RP (mixed) peaks of ``closed_loop(olic(case), K)`` on ``omega``
+    (default :data:`ANALYSIS_OMEGA`, 200 points 1e-2 … 1e3 rad/s); upper bounds from :func:`mu_upper`
+    (LMI), and with ``lower`` the :func:`mu_lower` bound at each peak frequency. With ``edge_check`` the RP
+    bound is also evaluated at 1e-4, 1e-3 rad/s and 1e4 rad/s (outside the grid). Returns a dict of
+    ``{name: {"peak", "omega", "lower", "seconds"}}`` plus ``"stable"`` and ``"controller_order"``.
+    """
+    case = get_case(case)
+    omega = ANALYSIS_OMEGA if omega is None else np.asarray(omega, float)
+    cl = closed_loop(olic(case), K)
+    poles = np.linalg.eigvals(cl.A)
+    out = {"stable": bool(np.all(poles.real < 0)), "max_pole_real": float(np.max(poles.real)),
+           "controller_order": int(K.nstates), "omega": {"min": float(omega.min()), "max": float(omega.max()),
+                                                         "points": int(omega.size)}}
+    H = frequency_response(cl, omega)
+    t = time.perf_counter()
+    np_curve = np.linalg.svd(H[:, CL_PERF_OUT, CL_PERF_IN], compute_uv=False)[:, 0]
+    pk, wk, _ = _peak(np_curve, omega)
+    out["NP"] = {"peak": pk, "omega": wk, "seconds": time.perf_counter() - t}
+    Hrs = H[:, CL_PERT, CL_PERT]
+    for name, data, blk in (("RS_complex", Hrs, RS_COMPLEX_BLK), ("RS_real", Hrs, RS_REAL_BLK),
+                            ("RP", H, RP_BLK)):
+        t = time.perf_counter()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", MuSolverWarning)
+            ub = mu_upper(data, blk)
+        curve = ub.value
+        pk, wk, k = _peak(curve, omega)
+        rec = {"peak": pk, "omega": wk, "fallbacks": len(caught)}
+        if lower:
+            lb = mu_lower(data[k], blk)
+            rec["lower"] = float(lb.value)
+        if name == "RP" and edge_check:
+            we = np.array([1e-4, 1e-3, 1e4])
+            He = frequency_response(cl, we)
+            rec["edge"] = {f"{w:g}": float(v) for w, v in zip(we, mu_upper(He, blk).value)}
+        rec["seconds"] = time.perf_counter() - t
+        out[name] = rec
+        out[f"{name}_curve"] = curve.tolist()
+        if verbose:
+            print(f"  {name:10s} peak {pk:.4f} at {wk:.3g} rad/s"
+                  + (f", lower {rec['lower']:.4f}" if lower else "") + f" ({rec['seconds']:.0f} s)", flush=True)
+    out["NP_curve"] = np_curve.tolist()
+    return out
+
+
+def summary(analysis: dict) -> dict:
+    """The peaks of an :func:`analyse` result without the curves (for provenance records)."""
+    return {k: v for k, v in analysis.items() if not k.endswith("_curve")}
+
+
+# --------------------------------------------------------------------------------------------------
+# regeneration entry points (shuttle.controllers.DESIGNERS)
+
+def _make(design: Design, case, analyse_result: bool) -> tuple[control.StateSpace, dict]:
+    meta = dict(design.meta)
+    if analyse_result:
+        t = time.perf_counter()
+        meta["analysis"] = summary(analyse(design.controller, case, lower=True, verbose=True))
+        meta["analysis"]["seconds"] = time.perf_counter() - t
+    return design.controller, meta
+
+
+def make_k_mu(case: "str | ActuatorCase" = "original", *, analyse_result: bool = True):
+    """Design ``k_mu`` and its provenance (``--regenerate k_mu``); analysed on ``case`` unless told not to."""
+    return _make(design_k_mu(case), case, analyse_result)
+
+
+def make_k_x(case: "str | ActuatorCase" = "original", *, analyse_result: bool = True):
+    """Design ``k_x`` and its provenance (``--regenerate k_x``)."""
+    return _make(design_k_x(case), case, analyse_result)
+
+
+def _isfinite(x) -> bool:
+    return isinstance(x, float) and math.isfinite(x)

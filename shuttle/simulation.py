@@ -1,0 +1,181 @@
+r"""Nominal and perturbed bank-angle step responses (the seed's "Time Simulations", ``simgui``).
+
+``olsim(case)`` (13 inputs, 24 outputs, unweighted) with its 9 aero-perturbation channels closed by a
+constant real ``Δ = diag(δ₁ … δ₉)`` (``w_pert = Δ z_pert``; ``δ = None`` is the nominal plant), a step of
+``amplitude`` rad (0.5 in the seed) in the bank-angle command (olsim input 11, 1-based), gust zero, and the
+controller on olsim outputs 20–24 → inputs 12–13. By default the simulation is sampled-data as on the
+Shuttle: plant integrated exactly at 200 Hz, controller discretised with a zero-order hold at 20 Hz
+(:func:`mubounds.sampled_data.simulate_sampled_data`); ``sampled=False`` gives the continuous loop.
+
+Recorded signals: olsim outputs 10–13 ``φ, n_y, r − 0.037φ, φ − φ_ideal`` and 14–19 the elevon and
+rudder ``[θ, θ̇, θ̈]`` (rad, rad/s, rad/s²; n_y in ft/s²), plus the commands ``u_ele, u_rud``.
+
+The seed's worst-case real perturbations (``wcperfc``): :data:`BADPERTZ` (for ``k_x``) and
+:data:`BADPERTZMU` (for ``k_h`` and ``k_mu``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from mubounds.errors import MuInputError
+from mubounds.sampled_data import SimulationResult, simulate_continuous, simulate_sampled_data
+
+from .actuators import ActuatorCase, get_case
+from .interconnection import NCON, NMEAS, olsim
+
+__all__ = ["BADPERTZ", "BADPERTZMU", "PLANT_RATE", "CONTROLLER_RATE", "StepResponse", "StepMetrics",
+           "step_response", "step_metrics"]
+
+BADPERTZ = np.array([1, 1, 1, -0.87, 1, 1, -0.28, -1, -1], dtype=float)
+BADPERTZMU = np.array([-1, -1, -1, 1, 1, 1, -1, -1, -1], dtype=float)
+BADPERTZ.setflags(write=False)
+BADPERTZMU.setflags(write=False)
+
+PLANT_RATE = 200.0       # Hz, olsim integration (seed: simgui parameter window)
+CONTROLLER_RATE = 20.0   # Hz, controller implementation on the Shuttle
+N_PERT = 9
+SETTLING_BAND = 0.02     # ±2 % of the command
+
+
+@dataclass(frozen=True)
+class StepResponse:
+    """A bank-angle step response. Time series are 1-D arrays over ``t`` (200 Hz plant samples)."""
+
+    t: np.ndarray
+    phi: np.ndarray
+    ny: np.ndarray
+    turn_err: np.ndarray          # r − 0.037 φ
+    bank_err: np.ndarray          # φ − φ_ideal
+    theta_ele: np.ndarray
+    theta_ele_dot: np.ndarray
+    theta_ele_ddot: np.ndarray
+    theta_rud: np.ndarray
+    theta_rud_dot: np.ndarray
+    theta_rud_ddot: np.ndarray
+    u_ele: np.ndarray             # commands as applied (held between controller samples)
+    u_rud: np.ndarray
+    t_samples: np.ndarray         # controller update times
+    case: str
+    delta: np.ndarray | None      # the 9 aero perturbations (None: nominal)
+    amplitude: float
+    sampled: bool
+    sim: SimulationResult         # the full generic result (all channels, states)
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Scalar step-response figures; NaN where undefined (non-finite signals, zero amplitude, not settled).
+
+    ``overshoot_pct``: ``100 (max φ − A)/A`` (≥ 0) for a command ``A``. ``settling_time``: first time after
+    which φ stays within ``±2 % |A|`` of ``A`` up to ``t_final`` (NaN if it is outside at ``t_final``).
+    ``phi_final``: φ at the last sample. Peaks are of the absolute values.
+    """
+
+    overshoot_pct: float
+    settling_time: float
+    phi_final: float
+    peak_phi: float
+    peak_ny: float
+    peak_ele_rate: float
+    peak_rud_rate: float
+    peak_ele_accel: float
+    peak_rud_accel: float
+    finite: bool
+
+
+def _delta(delta) -> np.ndarray | None:
+    if delta is None:
+        return None
+    d = np.asarray(delta, dtype=float)
+    if d.shape == (N_PERT, N_PERT):
+        if np.any(d - np.diag(np.diag(d))):
+            raise MuInputError("delta must be diagonal (9 independent real aero perturbations)")
+        d = np.diag(d).copy()
+    if d.shape != (N_PERT,):
+        raise MuInputError(f"delta must be a length-9 real vector (or a 9×9 diagonal matrix), "
+                           f"got shape {np.shape(delta)}")
+    if not np.all(np.isfinite(d)):
+        raise MuInputError("delta contains NaN or Inf")
+    d.setflags(write=False)
+    return d
+
+
+def _controller(controller) -> control.StateSpace:
+    if isinstance(controller, str):
+        from .controllers import load_controller
+        return load_controller(controller)
+    return controller
+
+
+def step_response(controller, case: "str | ActuatorCase" = "original", delta=None, *, amplitude: float = 0.5,
+                  t_final: float = 10.0, sampled: bool = True) -> StepResponse:
+    """Bank-angle step response of ``olsim(case)`` closed with ``controller`` (a StateSpace or stored name).
+
+    ``delta``: the 9 real aero perturbations closed as ``diag(delta)`` on olsim channels 1–9 (``None``:
+    nominal), e.g. :data:`BADPERTZMU`. ``amplitude``: φ_cmd step (rad) at t = 0; gust zero. ``sampled``:
+    200 Hz plant / 20 Hz ZOH controller (True) or continuous loop (False).
+    """
+    case = get_case(case)
+    K = _controller(controller)
+    d = _delta(delta)
+    try:
+        amp = float(amplitude)
+    except (TypeError, ValueError):
+        raise MuInputError(f"amplitude must be a number (rad), got {amplitude!r}") from None
+    if not math.isfinite(amp):
+        raise MuInputError(f"amplitude must be finite, got {amplitude!r}")
+    P = olsim(case)
+    w = np.array([0.0, amp])  # [gust, phi_cmd]: step at t = 0, held
+    # nominal = Δ = 0: the perturbation channels are removed (w_pert = 0, z_pert not recorded)
+    delta_mat = np.diag(np.zeros(N_PERT) if d is None else d)
+    kw = dict(nmeas=NMEAS, ncon=NCON, delta=delta_mat, plant_rate=PLANT_RATE)
+    if sampled:
+        sim = simulate_sampled_data(P, K, t_final, w, controller_rate=CONTROLLER_RATE, **kw)
+    else:
+        sim = simulate_continuous(P, K, t_final, w, **kw)
+    o = sim.output
+    return StepResponse(
+        t=sim.t, phi=o("phi"), ny=o("ny"), turn_err=o("turn_err"), bank_err=o("bank_err"),
+        theta_ele=o("theta_ele"), theta_ele_dot=o("theta_ele_dot"), theta_ele_ddot=o("theta_ele_ddot"),
+        theta_rud=o("theta_rud"), theta_rud_dot=o("theta_rud_dot"), theta_rud_ddot=o("theta_rud_ddot"),
+        u_ele=sim.u[0], u_rud=sim.u[1], t_samples=sim.t_samples, case=case.name, delta=d, amplitude=amp,
+        sampled=bool(sampled), sim=sim)
+
+
+def _peak(x) -> float:
+    x = np.asarray(x, float)
+    return float(np.max(np.abs(x))) if x.size and np.all(np.isfinite(x)) else math.nan
+
+
+def step_metrics(result: StepResponse) -> StepMetrics:
+    """Overshoot (%), 2 % settling time, φ(t_final), and peaks of |φ|, |n_y|, surface rates/accelerations.
+
+    NaN-safe: a non-finite signal gives NaN for every figure that depends on it (``finite`` is False);
+    a zero amplitude gives NaN overshoot and settling time.
+    """
+    t = np.asarray(result.t, float)
+    phi = np.asarray(result.phi, float)
+    amp = float(result.amplitude)
+    ok = bool(np.all(np.isfinite(phi)))
+    overshoot = settling = math.nan
+    if ok and amp != 0 and phi.size:
+        overshoot = max(0.0, 100.0 * (float(np.max(phi * np.sign(amp))) - abs(amp)) / abs(amp))
+        outside = np.abs(phi - amp) > SETTLING_BAND * abs(amp)
+        if not outside[-1]:
+            idx = np.flatnonzero(outside)
+            settling = 0.0 if idx.size == 0 else float(t[idx[-1] + 1])
+    finite = ok and all(np.all(np.isfinite(s)) for s in
+                        (result.ny, result.theta_ele_dot, result.theta_rud_dot, result.theta_ele_ddot,
+                         result.theta_rud_ddot, result.u_ele, result.u_rud))
+    return StepMetrics(
+        overshoot_pct=overshoot, settling_time=settling,
+        phi_final=float(phi[-1]) if phi.size and np.isfinite(phi[-1]) else math.nan,
+        peak_phi=_peak(phi), peak_ny=_peak(result.ny),
+        peak_ele_rate=_peak(result.theta_ele_dot), peak_rud_rate=_peak(result.theta_rud_dot),
+        peak_ele_accel=_peak(result.theta_ele_ddot), peak_rud_accel=_peak(result.theta_rud_ddot),
+        finite=finite)
