@@ -43,7 +43,7 @@ from scipy.optimize import least_squares
 
 from .api import mu_upper
 from .errors import MuInputError, MuSolverWarning
-from .hinf import (PEAK_RTOL, HinfResult, HinfSynthesisError, default_omega, frequency_response,
+from .hinf import (PEAK_RTOL, HinfSynthesisError, default_omega, frequency_response,
                    hinf_fixed_gamma, hinfsyn_bisect, lower_lft, peak_gain)
 from .structure import BlockStructure, as_structure, complex_scalar
 

@@ -156,11 +156,13 @@ class _CvxpyStep:
         n, m2 = model.n, 2 * model.s.m
         self.x = cp.Variable(n)
         self.lam = cp.Variable()
-        self.F = [cp.Parameter((m2, m2), symmetric=True) for _ in range(n)]
+        # One parameter matrix (vec of every F_k as a column): parameter × variable stays DPP, and cvxpy's
+        # parameter-to-data map is one sparse product instead of n full-matrix parameters (much faster).
+        self.F = cp.Parameter((m2 * m2, n))
         self.gmax = cp.Parameter(nonneg=True)
         self.lo = cp.Parameter(nonneg=True)
         self.hi = cp.Parameter(nonneg=True)
-        lmi = self.lam * np.eye(m2) - sum(self.x[k] * self.F[k] for k in range(n))
+        lmi = self.lam * np.eye(m2) - cp.reshape(self.F @ self.x, (m2, m2), order="F")
         cons = [0.5 * (lmi + lmi.T) >> 0, model.a_trace @ self.x == model.s.m]
         if model.box_index.size:
             cons += [self.x[model.box_index] >= self.lo, self.x[model.box_index] <= self.hi]
@@ -177,8 +179,8 @@ class _CvxpyStep:
     def solve(self, Fsym: np.ndarray, gmax: float, box: float, solver: str, tol: float) -> StepResult:
         import cvxpy as cp
 
-        for k, Fk in enumerate(Fsym):
-            self.F[k].value = 0.5 * (Fk + Fk.T)
+        Fs = 0.5 * (Fsym + np.swapaxes(Fsym, 1, 2))
+        self.F.value = Fs.reshape(Fs.shape[0], -1).T  # F_k symmetric: row- and column-major vec agree
         self.gmax.value = gmax
         self.lo.value, self.hi.value = 1.0 / box, box
         kwargs = {}

@@ -117,8 +117,9 @@ def smooth_scalings(M: np.ndarray, s: BlockStructure, start: Scalings | None = N
     if z0.size == 0:
         return prob.scalings(z0)
     try:
-        res = minimize(prob.value_grad, z0, jac=True, method="BFGS",
-                       options=dict(maxiter=maxiter, gtol=1e-10, norm=np.inf))
+        with np.errstate(all="ignore"):  # the line search may probe wild steps; we clip and re-check
+            res = minimize(prob.value_grad, z0, jac=True, method="BFGS",
+                           options=dict(maxiter=maxiter, gtol=1e-10, norm=np.inf))
         z = res.x if np.all(np.isfinite(res.x)) else z0
     except (np.linalg.LinAlgError, ValueError, FloatingPointError):
         z = z0

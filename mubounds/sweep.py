@@ -2,7 +2,7 @@ r"""μ over frequency: upper and lower bounds on a grid, the peak refined betwee
 
 ``mu_sweep(sys, blk, omega)`` evaluates ``μ_Δ(M(jω))`` bounds at every ω (warm-starting each point from
 its neighbour, in contiguous chunks on an executor), then refines the peak of the upper bound by a
-golden-section search in ``log ω`` between the grid neighbours of the maximum, so the reported peak does not
+Brent bounded search (golden section with parabolic steps) in ``log ω`` between the grid neighbours of the maximum, so the reported peak does not
 depend on a coarse grid. The worst-case Δ is the lower-bound witness at the frequency of the largest lower
 bound: ``I − M(jω*)Δ`` is singular and ``σ̄(Δ) = 1/μ_lower``.
 """
@@ -24,7 +24,6 @@ from .results import LowerBound, UpperBound
 from .structure import BlockStructure, as_structure
 from .validation import as_matrix_stack, check_frequencies
 
-GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 
 
 @dataclass(frozen=True)
@@ -90,32 +89,25 @@ def _evaluate_chunk(M: np.ndarray, blk: BlockStructure, upper_opts: dict, lower_
     return up.points, (lo.points if lo is not None else None)
 
 
-def _golden_max(f, a: float, b: float, fa: float, fb: float, fm: tuple[float, float], evals: int):
-    """Maximise f on [a, b] (log ω) by golden section from an interior point ``fm = (x, f(x))``;
-    returns the best (x, value, payload) seen."""
-    best = max([(a, fa, None), (b, fb, None), (fm[0], fm[1], None)], key=lambda t: t[1])
-    x1, x2 = b - GOLDEN * (b - a), a + GOLDEN * (b - a)
-    v1, p1 = f(x1)
-    v2, p2 = f(x2)
-    seen = [(x1, v1, p1), (x2, v2, p2)]
-    for _ in range(max(0, evals - 2)):
-        if v1 > v2:
-            b, x2, v2, p2 = x2, x1, v1, p1
-            x1 = b - GOLDEN * (b - a)
-            v1, p1 = f(x1)
-            seen.append((x1, v1, p1))
-        else:
-            a, x1, v1, p1 = x1, x2, v2, p2
-            x2 = a + GOLDEN * (b - a)
-            v2, p2 = f(x2)
-            seen.append((x2, v2, p2))
-    cand = max(seen, key=lambda t: t[1])
-    return cand if cand[1] > best[1] else best
+def _bounded_max(f, a: float, b: float, evals: int, xatol: float = 1e-5):
+    """Maximise f on [a, b] (log ω) by Brent's bounded method (golden section with parabolic steps: a
+    smooth peak converges superlinearly); returns the best (x, value, payload) evaluated."""
+    from scipy.optimize import minimize_scalar
+
+    seen = []
+
+    def neg(x):
+        v, p = f(x)
+        seen.append((x, v, p))
+        return -v
+
+    minimize_scalar(neg, bounds=(a, b), method="bounded", options=dict(xatol=xatol, maxiter=evals))
+    return max(seen, key=lambda t: t[1])
 
 
 def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool = True,
              method: str = "lmi", executor: Executor | str | None = "auto", progress: bool = False,
-             label: str = "mu sweep", check_stability: bool = True, refine_evals: int = 10, seed: int = 0,
+             label: str = "mu sweep", check_stability: bool = True, refine_evals: int = 16, seed: int = 0,
              grid_steps: int | None = 2, polish: int = 3,
              upper_options: dict | None = None, lower_options: dict | None = None) -> SweepResult:
     r"""Bounds on ``μ_Δ(M(jω))`` over a frequency grid, with the peak refined between grid points.
@@ -160,8 +152,9 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
         executor = default_executor() if len(w) >= 16 else None
     elif executor == "serial":
         executor = None
-    nparts = 1 if executor is None else max(1, getattr(executor, "_max_workers", 2)) * 2
-    parts = chunks(len(w), nparts)
+    # The partition into contiguous chunks (warm starts run inside a chunk) does not depend on the
+    # executor, so serial, process-pool and Dask runs compute exactly the same numbers.
+    parts = chunks(len(w), max(1, min(len(w) // 8, 16)))
     bar = Progress(len(w) + (refine_evals if refine else 0), label, progress)
     ups: list = [None] * len(w)
     los: list = [None] * len(w)
@@ -205,8 +198,7 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
             bar.advance()
             return u.value, u
 
-        xa, xb, xm = np.log(w[k - 1]), np.log(w[k + 1]), np.log(w[k])
-        x, v, pt = _golden_max(f, xa, xb, upper[k - 1], upper[k + 1], (xm, upper[k]), refine_evals)
+        x, v, pt = _bounded_max(f, np.log(w[k - 1]), np.log(w[k + 1]), refine_evals)
         bar.done = bar.total - 1
         bar.advance()
         if pt is not None and v > peak:

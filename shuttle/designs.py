@@ -30,7 +30,6 @@ Regenerate the stored controllers with::
 
 from __future__ import annotations
 
-import math
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -253,7 +252,3 @@ def make_k_mu(case: "str | ActuatorCase" = "original", *, analyse_result: bool =
 def make_k_x(case: "str | ActuatorCase" = "original", *, analyse_result: bool = True):
     """Design ``k_x`` and its provenance (``--regenerate k_x``)."""
     return _make(design_k_x(case), case, analyse_result)
-
-
-def _isfinite(x) -> bool:
-    return isinstance(x, float) and math.isfinite(x)

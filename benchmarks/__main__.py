@@ -1,0 +1,3 @@
+from .mu_bounds import main
+
+raise SystemExit(main())

@@ -1,0 +1,116 @@
+"""Time per frequency point and tightness of every upper-bound method, side by side in one run.
+
+Methods: Osborne, Perron, SLICOT AB13MD (slycot: the compiled D,G peer), our plain LMI (cvxpy + Clarabel
+Dinkelbach from Osborne, the reference) and our default fast path (BFGS warm start + Clarabel Dinkelbach
+polish). Problems: 30 random 9×9 complex matrices with 9 complex scalar blocks; the shuttle's 18×15
+robust-performance closed loop with k_h on a 40-point sweep (9 real scalars + a 6×9 full block; AB13MD on
+the matrix padded to 18×18); and scaling with the number of complex scalar blocks (9, 18, 36).
+Each timing is the best of ``--repeats`` interleaved repetitions; the bound ratio is to the best bound
+found by any method at that point. Run with one BLAS thread (the Makefile sets it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import numpy as np  # noqa: E402
+
+from mubounds import as_structure, mu_lower, mu_sweep, mu_upper  # noqa: E402
+
+
+def _ab13md(M: np.ndarray, blk) -> float:
+    import slycot
+
+    s = as_structure(blk)
+    p, m = M.shape
+    n = max(p, m)
+    Z = np.zeros((n, n), complex)
+    Z[:p, :m] = M
+    nblock, itype = [], []
+    for b in s.blocks:
+        if b.kind == "full":
+            nblock.append(max(b.rows, b.cols))
+            itype.append(2)
+        elif b.is_real:
+            nblock += [1] * b.rows if b.rows == 1 else [b.rows]
+            itype += [1]
+        else:
+            nblock.append(b.rows)
+            itype.append(2)
+    bound, *_ = slycot.ab13md(Z, np.array(nblock), np.array(itype))
+    return float(bound)
+
+
+METHODS = {
+    "osborne": lambda Ms, blk: mu_upper(Ms, blk, method="osborne").value,
+    "perron": lambda Ms, blk: mu_upper(Ms, blk, method="perron").value,
+    "ab13md": lambda Ms, blk: np.array([_ab13md(M, blk) for M in Ms]),
+    "lmi (cvxpy, plain)": lambda Ms, blk: mu_upper(Ms, blk, backend="cvxpy", fast=False).value,
+    "lmi (fast path)": lambda Ms, blk: mu_upper(Ms, blk).value,
+}
+
+
+def _run(Ms, blk, repeats, methods=METHODS):
+    times = {k: np.inf for k in methods}
+    vals = {}
+    for _ in range(repeats):  # interleaved: every method once per repetition
+        for name, f in methods.items():
+            t = time.perf_counter()
+            vals[name] = np.asarray(f(Ms, blk), float)
+            times[name] = min(times[name], (time.perf_counter() - t) / len(Ms))
+    best = np.min(np.array(list(vals.values())), axis=0)
+    return times, {k: v / best for k, v in vals.items()}
+
+
+def _table(title, times, ratios, ref="ab13md"):
+    print(f"\n{title}")
+    print(f"  {'method':<22} {'ms/point':>9} {'× ' + ref:>9} {'bound/best median':>18} {'worst':>9}")
+    for k in times:
+        print(f"  {k:<22} {1e3 * times[k]:9.2f} {times[k] / times[ref]:9.3f} "
+              f"{np.median(ratios[k]):18.6f} {np.max(ratios[k]):9.6f}")
+
+
+def shuttle_stack(n=40):
+    import shuttle
+    from mubounds import frequency_response
+
+    H = shuttle.closed_loop(shuttle.olic("original"), shuttle.load_controller("k_h"))
+    return H, frequency_response(H, np.logspace(-2, 2, n))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="fewer points (a smoke run)")
+    args = ap.parse_args(argv)
+    rng = np.random.default_rng(2026)
+    n_rand = 8 if args.quick else 30
+    Ms = rng.standard_normal((n_rand, 9, 9)) + 1j * rng.standard_normal((n_rand, 9, 9))
+    t, r = _run(Ms, [[1, 1]] * 9, args.repeats)
+    _table(f"{n_rand} random 9×9 complex matrices, 9 complex scalar blocks", t, r)
+
+    H, G = shuttle_stack(10 if args.quick else 40)
+    blk = [[-1, 0]] * 9 + [[6, 9]]
+    t, r = _run(G, blk, args.repeats)
+    _table(f"shuttle 18×15 robust performance (k_h), {len(G)}-point sweep, 9 real + 6×9 full", t, r)
+
+    print("\nscaling with the number of complex scalar blocks (fast path vs AB13MD)")
+    for n in (9, 18, 36):
+        Ms = rng.standard_normal((5, n, n)) + 1j * rng.standard_normal((5, n, n))
+        t, r = _run(Ms, [[1, 1]] * n, 1, {k: METHODS[k] for k in ("osborne", "ab13md", "lmi (fast path)")})
+        print(f"  n = {n:2d}: " + ", ".join(f"{k} {1e3 * v:.1f} ms" for k, v in t.items()))
+
+    w = np.logspace(-2, 3, 200)
+    t0 = time.perf_counter()
+    res = mu_sweep(H, blk, w, lower=True, refine=True)
+    print(f"\n200-point shuttle RP sweep with peak refinement and lower bounds: {time.perf_counter() - t0:.2f} s "
+          f"(peak {res.peak:.4f} at {res.peak_omega:.3g} rad/s, lower {res.peak_lower:.4f})")
+    t0 = time.perf_counter()
+    mu_lower(G, blk)
+    print(f"lower bounds alone: {1e3 * (time.perf_counter() - t0) / len(G):.1f} ms/point")
+    return 0

@@ -1,0 +1,336 @@
+"""The whole study: every analysis for every case and controller, the cross-case comparison and the report.
+
+::
+
+    python -m experiments.compare --out DIR [--points 100] [--cases original,no_delay,slow_actuators]
+
+runs nominal performance, complex and real robust stability, robust performance, wcperf and the time
+responses for k_h, k_x, k_mu (designed on the original case, analysed on every case; missing ones are
+skipped with a message) and k_h re-synthesised per case (``k_h_resynth``: NP, RS, RP and time responses;
+``--resynth-wcperf`` adds its wcperf), on a process pool over (analysis, case, controller) tasks. It writes
+
+* ``DIR/<case>/<analysis>.json`` and figures (the per-analysis modules' outputs),
+* ``DIR/summary.json``: ``{"cases": {case: {"controllers": {name: {analysis: {"upper", "lower", "omega"}}}}}}``
+  for analyses ``np``, ``rs_complex``, ``rs_real``, ``rp`` (plus per-case ``wcperf``, ``step``, ``gamma``
+  entries and run information),
+* ``DIR/tables.md`` and cross-case overlay figures ``DIR/compare_*.png``,
+* ``DIR/report.md`` and ``DIR/report.tex`` (``report.pdf`` if ``pdflatex`` is on PATH).
+
+``--report-only`` rebuilds summary, tables, figures and report from the JSON files already in DIR.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import plots
+from .common import (ANALYSES, CASE_NAMES, MU_ANALYSES, RESYNTH, RESYNTH_ANALYSES, T0, Task, add_common_arguments,
+                     apply_aliases, available_controllers, by_case, controller_order, finite, jsonable, log, module,
+                     num, plan, report_errors, run_tasks, settings_from_args, step_followup, write_json)
+from .metrics import REF, compare as compare_metrics, curve
+
+ALL_ANALYSES = ("np", "rs_complex", "rs_real", "rp", "wcperf", "step")
+
+
+# --------------------------------------------------------------------------------------------------
+# loading
+
+def load(out: Path, cases) -> dict:
+    """``data[case][analysis][controller]`` from ``DIR/<case>/<analysis>.json``."""
+    data: dict = {}
+    for c in cases:
+        for a in ALL_ANALYSES:
+            p = Path(out) / c / f"{a}.json"
+            if p.is_file():
+                data.setdefault(c, {})[a] = json.loads(p.read_text())["controllers"]
+    return data
+
+
+def controllers_in(data: dict) -> list[str]:
+    names = set()
+    for per in data.values():
+        for res in per.values():
+            names.update(res)
+    return controller_order(names)
+
+
+# --------------------------------------------------------------------------------------------------
+# summary.json
+
+def summary(data: dict, settings: dict, run: dict) -> dict:
+    cases = {}
+    for c in CASE_NAMES:
+        if c not in data:
+            continue
+        ctrls: dict = {}
+        for a in MU_ANALYSES:
+            for n, r in data[c].get(a, {}).items():
+                ctrls.setdefault(n, {})[a] = {"upper": finite(num(r["upper"])), "lower": finite(num(r["lower"]), 0.0),
+                                              "omega": finite(num(r["omega"]), 0.0)}
+        entry = {"controllers": {n: ctrls[n] for n in controller_order(ctrls)}}
+        wc = data[c].get("wcperf", {})
+        if wc:
+            entry["wcperf"] = {n: {"alpha": r["alpha"], "upper": r["upper"], "lower": r["lower"],
+                                   "at": r["at"], "destabilised_from_alpha": r.get("destabilised_from_alpha"),
+                                   "worst_delta": r["worst_delta"]} for n, r in wc.items()}
+        st = data[c].get("step", {})
+        if st:
+            entry["step"] = {n: {"delta_source": r["delta_source"], "delta": r["delta"],
+                                 "perturbed_stable": r["perturbed_stable"],
+                                 "nominal": r["nominal"]["metrics"], "perturbed": r["perturbed"]["metrics"]}
+                             for n, r in st.items()}
+        gam = {}
+        for a in MU_ANALYSES:
+            for n, r in data[c].get(a, {}).items():
+                info = r.get("controller_info") or {}
+                if "gamma" in info:
+                    gam[n] = info["gamma"]
+        if gam:
+            entry["gamma"] = gam
+        rs = data[c].get("rs_real", {})
+        if rs:
+            entry["rs_real_dc"] = {n: {"upper": r["dc_upper"], "lower": r["dc_lower"],
+                                       "sweep_peak": r["sweep_peak"], "sweep_peak_omega": r["sweep_peak_omega"]}
+                                   for n, r in rs.items()}
+        cases[c] = entry
+    return {"cases": cases, "settings": settings, "run": run}
+
+
+def check_summary(s: dict) -> list[str]:
+    """Problems with the promised shape of summary.json (empty list: fine)."""
+    bad = []
+    for c, e in s.get("cases", {}).items():
+        for n, per in e.get("controllers", {}).items():
+            for a in MU_ANALYSES:
+                v = per.get(a)
+                if not isinstance(v, dict):
+                    bad.append(f"{c}/{n}/{a} missing")
+                    continue
+                for k in ("upper", "lower", "omega"):
+                    if not (isinstance(v.get(k), float) and math.isfinite(v[k])):
+                        bad.append(f"{c}/{n}/{a}/{k} = {v.get(k)!r}")
+    return bad
+
+
+# --------------------------------------------------------------------------------------------------
+# figures
+
+def plot_mu_overlay(data: dict, a: str, out: Path) -> Path | None:
+    """One column per controller: the three cases' curves (top) and their change vs original in % (bottom),
+    the 1–50 rad/s band shaded."""
+    names = [n for n in controllers_in(data) if any(n in data[c].get(a, {}) for c in data)]
+    if not names:
+        return None
+    fig, axes = plots.figure(2, len(names), figsize=(4.2 * len(names), 7.0), sharex=True)
+    for j, n in enumerate(names):
+        ax, axd = axes[0, j], axes[1, j]
+        plots.band(ax, label=(j == 0))
+        plots.band(axd)
+        ref = data.get(REF, {}).get(a, {}).get(n)
+        for c in CASE_NAMES:
+            r = data.get(c, {}).get(a, {}).get(n)
+            if r is None:
+                continue
+            w, u, lo = curve(r)
+            st = plots.CASE_STYLES[c]
+            ax.loglog(w, u, lw=1.4, label=f"{c}: {num(r['upper']):.4g} @ {num(r['omega']):.3g}", **st)
+            if a != "np":
+                ax.loglog(w, np.where(lo > 0, lo, np.nan), lw=0.7, alpha=0.6, color=st["color"], ls=":")
+            if ref is not None and c != REF:
+                w0, u0, _ = curve(ref)
+                axd.semilogx(w, 100 * (u - u0) / u0, lw=1.2, **st, label=f"{c} vs original")
+        ax.axhline(1.0, color="0.5", lw=0.7)
+        ax.set_title(f"{n}", fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=6.5, loc="lower left")
+        axd.axhline(0, color="0.5", lw=0.7)
+        axd.set_xlabel("frequency (rad/s)")
+        axd.grid(True, which="both", alpha=0.3)
+        if j == 0:
+            ax.set_ylabel(plots.YLABELS[a] + " (upper solid, lower dotted)")
+            axd.set_ylabel("change of the upper curve vs original (%)")
+            axd.legend(fontsize=7)
+    fig.suptitle(plots.TITLES[a] + ": the three actuator cases", fontsize=11)
+    return plots.save(fig, out / f"compare_{a}.png")
+
+
+def plot_wcperf_overlay(data: dict, out: Path) -> Path | None:
+    names = [n for n in controllers_in(data) if any(n in data[c].get("wcperf", {}) for c in data)]
+    if not names:
+        return None
+    fig, axes = plots.figure(1, len(names), figsize=(4.2 * len(names), 4.0))
+    for j, n in enumerate(names):
+        ax = axes[0, j]
+        for c in CASE_NAMES:
+            r = data.get(c, {}).get("wcperf", {}).get(n)
+            if r is None:
+                continue
+            al = np.asarray(r["alpha"], float)
+            up = np.array([num(x) for x in r["upper"]])
+            lo = np.array([num(x) for x in r["lower"]])
+            st = plots.CASE_STYLES[c]
+            ax.semilogy(al, np.where(np.isfinite(up), up, np.nan), marker="o", ms=3, label=f"{c} upper", **st)
+            ax.semilogy(al, np.where(np.isfinite(lo), lo, np.nan), marker="x", ms=4, lw=0.8, alpha=0.7,
+                        color=st["color"], ls=":", label=f"{c} lower")
+        ax.axhline(1.0, color="0.5", lw=0.7)
+        ax.set_title(n, fontsize=10)
+        ax.set_xlabel("α (max |δ_i|)")
+        ax.grid(True, which="both", alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("worst-case performance")
+            ax.legend(fontsize=6.5)
+    fig.suptitle("Performance degradation (wcperf): the three actuator cases", fontsize=11)
+    return plots.save(fig, out / "compare_wcperf.png")
+
+
+def plot_time_overlay(data: dict, name: str, out: Path) -> Path | None:
+    sigs = (("phi", "φ (rad)"), ("ny", "n_y (ft/s²)"), ("turn_err", "r − 0.037φ (rad/s)"),
+            ("bank_err", "φ − φ_ideal (rad)"), ("theta_ele_dot", "elevon rate (rad/s)"),
+            ("theta_rud_dot", "rudder rate (rad/s)"), ("theta_ele_ddot", "elevon acceleration (rad/s²)"),
+            ("theta_rud_ddot", "rudder acceleration (rad/s²)"))
+    runs = {c: data[c]["step"][name] for c in CASE_NAMES if name in data.get(c, {}).get("step", {})}
+    if not runs:
+        return None
+    fig, axes = plots.figure(4, 2, figsize=(10.5, 11), sharex=True)
+    for ax, (s, lab) in zip(axes.ravel(), sigs):
+        lim = 0.0
+        for c, r in runs.items():
+            st = plots.CASE_STYLES[c]
+            nom = r["nominal"]["series"]
+            t = np.asarray(nom["t"], float)
+            y = np.array([num(v) for v in nom[s]])
+            lim = max(lim, float(np.nanmax(np.abs(y))))
+            ax.plot(t, y, lw=1.3, label=f"{c} nominal", **st)
+            per = r["perturbed"]["series"]
+            yp = np.array([num(v) for v in per[s]])
+            ax.plot(np.asarray(per["t"], float), yp, lw=0.8, alpha=0.55, color=st["color"], ls=":",
+                    label=f"{c} perturbed")
+        ax.set_ylim(-1.3 * lim if s != "phi" else -0.05, 1.3 * lim if s != "phi" else 0.65)
+        ax.set_ylabel(lab)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    axes[0, 0].legend(fontsize=6.5, ncol=2)
+    fig.suptitle(f"{name}: 0.5 rad bank-angle step, the three actuator cases (nominal solid, perturbed dotted)",
+                 fontsize=10)
+    return plots.save(fig, out / f"compare_time_{name}.png")
+
+
+# --------------------------------------------------------------------------------------------------
+# running
+
+def run(args) -> dict:
+    settings = settings_from_args(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    controllers = available_controllers(args.controllers)
+    log(f"study: cases {', '.join(args.cases)}; controllers {', '.join(controllers) or 'none'}"
+        f"{'' if args.no_resynth else ' + ' + RESYNTH}; {settings.points} points "
+        f"{settings.wmin:g}..{settings.wmax:g} rad/s, refine={settings.refine}, lower={settings.lower}; "
+        f"wcperf {settings.wcperf_points + 1} points, alphas {list(settings.alphas)}; parallel={args.parallel}")
+    ra = RESYNTH_ANALYSES + (("wcperf",) if args.resynth_wcperf else ())
+    tasks, aliases = plan(ALL_ANALYSES, args.cases, controllers, resynth=not args.no_resynth, resynth_analyses=ra)
+    if aliases:
+        log("k_h_resynth on " + ", ".join(c for c, _ in aliases) + " reproduces the stored k_h exactly: "
+            "its results are copied from k_h")
+    if not args.no_resynth and not args.resynth_wcperf:
+        tasks += [Task("step", c, RESYNTH) for c in args.cases if (c, RESYNTH) not in aliases]
+    t = time.perf_counter()
+    results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers,
+                        followup=step_followup(aliases))
+    compute_seconds = time.perf_counter() - t
+    apply_aliases(results, aliases)
+    errors = report_errors(results)
+    for case in args.cases:
+        for a in ALL_ANALYSES:
+            res = by_case(results, a).get(case, {})
+            if res:
+                module(a).write_case(case, res, out, settings)
+    log(f"per-case JSON and figures written under {out}/<case>/")
+    cpu = sum(r.get("elapsed", 0.0) for r in results.values() if not r.get("alias_of"))
+    return {"compute_seconds": compute_seconds, "task_seconds_total": cpu, "tasks": len(results),
+            "errors": errors, "parallel": args.parallel, "workers": args.workers,
+            "controllers_missing": [n for n in args.controllers if n not in controllers],
+            "aliases": {f"{c}/{n}": s for (c, n), s in aliases.items()}, "settings": settings.as_dict()}
+
+
+def finish(out: Path, cases, run_info: dict) -> dict:
+    """summary.json, tables, overlays and the report from the JSON files in ``out``."""
+    from . import report
+
+    data = load(out, cases)
+    names = controllers_in(data)
+    cmp = compare_metrics(data, names)
+    figs = {}
+    for a in MU_ANALYSES:
+        p = plot_mu_overlay(data, a, out)
+        if p:
+            figs[a] = p.name
+    p = plot_wcperf_overlay(data, out)
+    if p:
+        figs["wcperf"] = p.name
+    for n in names:
+        p = plot_time_overlay(data, n, out)
+        if p:
+            figs[f"time_{n}"] = p.name
+    log(f"cross-case figures: {', '.join(figs.values())}")
+    settings = run_info.get("settings") or {}
+    run_info = dict(run_info)
+    run_info.setdefault("python", platform.python_version())
+    s = summary(data, settings, run_info)
+    s["comparison"] = cmp
+    bad = check_summary(s)
+    if bad:
+        log("summary.json shape problems: " + "; ".join(bad))
+    doc, tables_md = report.build(data, cmp, figs, run_info, out)
+    (out / "tables.md").write_text(tables_md)
+    md = doc.markdown()
+    (out / "report.md").write_text(md)
+    (out / "report.tex").write_text(doc.latex())
+    run_info["report_seconds" if run_info.get("report_only") else "wall_seconds"] = time.perf_counter() - T0
+    s["run"] = run_info
+    write_json(out / "summary.json", s)
+    log(f"wrote {out / 'summary.json'}, {out / 'tables.md'}, {out / 'report.md'}, {out / 'report.tex'}")
+    if shutil.which("pdflatex"):
+        for _ in range(2):
+            pr = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "report.tex"],
+                                cwd=out, capture_output=True, text=True, timeout=300)
+        log(f"pdflatex: {'wrote report.pdf' if pr.returncode == 0 else 'FAILED (see report.log)'}")
+    else:
+        log("pdflatex not on PATH: report.pdf not built (report.tex is self-contained)")
+    for part in tables_md.split("\n## "):
+        if part.startswith("Cross-case table"):
+            print("\n## " + part.strip() + "\n", flush=True)
+    return s
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m experiments.compare", description=__doc__.split("\n")[0])
+    add_common_arguments(p)
+    p.add_argument("--resynth-wcperf", action="store_true", help="also run wcperf for k_h_resynth (~30 s per case)")
+    p.add_argument("--report-only", action="store_true",
+                   help="do not compute: rebuild summary, tables, figures and report from DIR/<case>/*.json")
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    if args.report_only:
+        prev = out / "summary.json"
+        run_info = json.loads(prev.read_text()).get("run", {}) if prev.is_file() else {}
+        run_info["report_only"] = True
+    else:
+        run_info = run(args)
+    s = finish(out, args.cases, run_info)
+    log(f"study finished in {time.perf_counter() - T0:.1f}s wall")
+    return 1 if run_info.get("errors") else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,149 @@
+"""The frequency-domain analyses of the guide (figures 7-36 to 7-40) as task functions.
+
+* ``np``: nominal performance, σ̄ of closed-loop outputs 10–18 × inputs 10–15 (1-based) on the grid, the peak
+  refined by golden section in log ω between the grid neighbours of the maximum; lower = upper = peak σ̄.
+* ``rs_complex`` / ``rs_real``: μ of the 9×9 aero channel with ``[[1, 1]]*9`` / ``[[-1, 0]]*9``.
+* ``rp``: μ of the whole 18×15 closed loop with ``[[-1, 0]]*9 + [[6, 9]]``.
+
+Every μ analysis is :func:`mubounds.mu_sweep` (certified upper bounds, lower bounds with witnesses, peak
+refinement) plus an evaluation at ω = 0 (the DC matrix): a real pole crossing at s = 0 makes real μ peak
+exactly there, below any log grid. The reported peak is the larger of the sweep peak and the DC value.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import plots
+from .common import (BLK_RP, BLK_RS_COMPLEX, BLK_RS_REAL, Settings, case_dir, closed_loop, controller,
+                     controller_order, write_json)
+
+BLOCKS = {"rs_complex": BLK_RS_COMPLEX, "rs_real": BLK_RS_REAL, "rp": BLK_RP}
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def _system(kind: str, cl):
+    from shuttle import select
+    if kind in ("rs_complex", "rs_real"):
+        return select(cl, slice(0, 9), slice(0, 9), name="clp_RS")
+    return cl
+
+
+def _sigma_perf(cl, w) -> np.ndarray:
+    from mubounds import frequency_response
+    H = frequency_response(cl, np.atleast_1d(np.asarray(w, float)))
+    return np.linalg.svd(H[:, 9:18, 9:15], compute_uv=False)[:, 0]
+
+
+def compute_np(case: str, name: str, settings: Settings) -> dict:
+    """Nominal performance: σ̄ curve, refined peak (and the DC value)."""
+    t0 = time.perf_counter()
+    cl = closed_loop(case, name)
+    w = settings.omega()
+    s = _sigma_perf(cl, w)
+    k = int(np.argmax(s))
+    peak, peak_w, refined = float(s[k]), float(w[k]), False
+    if settings.refine and 0 < k < len(w) - 1:
+        a, b = math.log(w[k - 1]), math.log(w[k + 1])
+        for _ in range(40):  # golden section on log ω
+            x1, x2 = b - GOLDEN * (b - a), a + GOLDEN * (b - a)
+            f1, f2 = _sigma_perf(cl, [math.exp(x1), math.exp(x2)])
+            if f1 > f2:
+                b = x2
+            else:
+                a = x1
+        x = 0.5 * (a + b)
+        v = float(_sigma_perf(cl, [math.exp(x)])[0])
+        if v > peak:
+            peak, peak_w, refined = v, math.exp(x), True
+    dc = float(_sigma_perf(cl, [0.0])[0])
+    grid_peak, grid_w = float(s[k]), float(w[k])
+    if dc > peak:
+        peak, peak_w = dc, 0.0
+    _, info = controller(name, case)
+    return {"upper": peak, "lower": peak, "omega": peak_w, "lower_omega": peak_w, "grid_peak": grid_peak,
+            "grid_peak_omega": grid_w, "dc": dc, "refined": refined, "peak_at_edge": k in (0, len(w) - 1),
+            "controller_info": info, "curve": {"omega": w, "upper": s, "lower": s},
+            "seconds": time.perf_counter() - t0}
+
+
+def compute_mu(kind: str, case: str, name: str, settings: Settings) -> dict:
+    """One μ analysis (``rs_complex``, ``rs_real`` or ``rp``) of ``closed_loop(olic(case), K)``."""
+    from mubounds import frequency_response, mu_lower, mu_sweep, mu_upper
+
+    t0 = time.perf_counter()
+    blk = BLOCKS[kind]
+    sys = _system(kind, closed_loop(case, name))
+    sw = mu_sweep(sys, blk, settings.omega(), lower=settings.lower, refine=settings.refine,
+                  executor=settings.sweep_executor, progress=settings.progress,
+                  label=f"{kind} {case}/{name}", grid_steps=settings.grid_steps)
+    H0 = frequency_response(sys, [0.0])[0]
+    dc_up = float(mu_upper(H0, blk).value)
+    dc_lo_pt = mu_lower(H0, blk) if settings.lower else None
+    dc_lo = float(dc_lo_pt.value) if dc_lo_pt is not None else 0.0
+    upper, omega = (dc_up, 0.0) if dc_up > sw.peak else (float(sw.peak), float(sw.peak_omega))
+    if dc_lo > sw.peak_lower:
+        lower, lower_w, witness = dc_lo, 0.0, dc_lo_pt.delta
+    else:
+        lower, lower_w, witness = float(sw.peak_lower), float(sw.peak_lower_omega), sw.peak_delta
+    out = {"upper": upper, "lower": lower, "omega": omega, "lower_omega": lower_w,
+           "sweep_peak": float(sw.peak), "sweep_peak_omega": float(sw.peak_omega),
+           "sweep_peak_lower": float(sw.peak_lower), "sweep_peak_lower_omega": float(sw.peak_lower_omega),
+           "dc_upper": dc_up, "dc_lower": dc_lo, "peak_at_dc": bool(dc_up > sw.peak),
+           "refined": bool(sw.refined), "peak_at_edge": bool(sw.peak_at_edge),
+           "fallback_points": [int(i) for i in sw.fallback_points], "sweep_seconds": float(sw.elapsed)}
+    if witness is not None and kind in ("rs_real", "rp"):
+        d = np.real(np.diag(np.asarray(witness))[:9])
+        out["worst_delta_real"] = d  # the destabilising real δ's (size 1/lower)
+    t = time.perf_counter()
+    out["certificates_verified"] = bool(sw.verify())
+    out["verify_seconds"] = time.perf_counter() - t
+    _, info = controller(name, case)
+    out["controller_info"] = info
+    out["curve"] = {"omega": sw.omega, "upper": sw.upper, "lower": sw.lower}
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def plot_case(kind: str, case: str, results: dict, path: Path) -> Path:
+    """The guide's figure for one case: every controller's upper (solid) and lower (dashed) bound."""
+    fig, ax = plots.figure()
+    ax = ax[0, 0]
+    plots.band(ax, label=True)
+    w_left = None
+    for name in controller_order(results):
+        r = results[name]
+        c = r["curve"]
+        w = np.asarray(c["omega"], float)
+        w_left = w[0]
+        col = plots.color(name)
+        ls = "-." if name == "k_h_resynth" else "-"
+        ax.loglog(w, np.asarray(c["upper"], float), ls, color=col,
+                  label=f"{name}: peak {r['upper']:.3g} at {r['omega']:.3g} rad/s")
+        if kind != "np":
+            lo = np.asarray(c["lower"], float)
+            ax.loglog(w, np.where(lo > 0, lo, np.nan), ":", color=col, lw=1)
+            if "dc_upper" in r:
+                ax.plot([w[0] / 1.6], [r["dc_upper"]], "D", color=col, ms=5)
+    if kind != "np" and w_left is not None:
+        ax.annotate("ω = 0", (w_left / 1.6, ax.get_ylim()[0]), fontsize=7, ha="center", va="bottom")
+    ax.axhline(1.0, color="0.5", lw=0.8)
+    ax.set_xlabel("frequency (rad/s)")
+    ax.set_ylabel(plots.YLABELS[kind])
+    ax.set_title(f"{plots.TITLES[kind]}\ncase: {case}" + ("" if kind == "np" else
+                 "  (solid: upper, dotted: lower, ◆: ω = 0)"), fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    return plots.save(fig, path)
+
+
+def write_case(kind: str, case: str, results: dict, out: Path, settings: Settings) -> list[Path]:
+    d = case_dir(out, case)
+    js = write_json(d / f"{kind}.json", {"analysis": kind, "case": case, "settings": settings.as_dict(),
+                                         "controllers": {n: results[n] for n in controller_order(results)}})
+    png = plot_case(kind, case, results, d / f"{kind}.png")
+    return [js, png]

@@ -1,0 +1,95 @@
+"""Worst-case performance degradation under real aero uncertainty (guide figure 7-41, ``wcperf``).
+
+Bounds on ``wc(α) = sup_{|δ_i| ≤ α} ‖F_u(M, diag δ)‖_∞`` for α in ``--alphas`` on the grid
+``0 ∪ logspace(-2, 2, --wcperf-points)`` (:func:`mubounds.wcperf.worst_case_performance`); ``inf`` where a
+real perturbation of that size destabilises the loop. The worst-case δ of size ``α_max`` feeds the time
+responses (:mod:`experiments.time_response`).
+
+``python -m experiments.performance_degradation --out DIR --cases ...`` writes ``DIR/<case>/wcperf.json``
+and ``DIR/<case>/wcperf.png``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import plots
+from .common import Settings, analysis_main, case_dir, closed_loop, controller, controller_order, write_json
+
+KEY = "wcperf"
+
+
+def at_alpha(res: dict, alpha: float) -> dict:
+    """``{"alpha", "upper", "lower"}`` at the listed α nearest to ``alpha`` (NaN if none)."""
+    al = np.asarray(res.get("alpha", []), float)
+    if al.size == 0:
+        return {"alpha": alpha, "upper": math.nan, "lower": math.nan}
+    j = int(np.argmin(np.abs(al - alpha)))
+    from .common import num
+    return {"alpha": float(al[j]), "upper": num(res["upper"][j]), "lower": num(res["lower"][j])}
+
+
+def compute(case, name, settings: Settings) -> dict:
+    from mubounds.wcperf import worst_case_performance
+
+    t0 = time.perf_counter()
+    cl = closed_loop(case, name)
+    w = settings.wcperf_omega()
+    wc = worst_case_performance(cl, 9, w, list(settings.alphas))
+    lower = np.asarray(wc.lower, float)
+    upper = np.asarray(wc.upper, float)
+    destab = [float(a) for a, lo in zip(wc.alpha, lower) if not np.isfinite(lo)]
+    unproven = [float(a) for a, up in zip(wc.alpha, upper) if not np.isfinite(up)]
+    out = {"alpha": wc.alpha, "upper": upper, "lower": lower, "upper_omega": wc.upper_omega,
+           "lower_omega": wc.lower_omega, "worst_delta": wc.worst_delta,
+           "worst_delta_stable": bool(wc.worst_delta_stable),
+           "destabilised_from_alpha": destab[0] if destab else None,
+           "no_certificate_from_alpha": unproven[0] if unproven else None,
+           "omega_grid": w, "controller_info": controller(name, case)[1]}
+    out["at"] = {f"{a:g}": at_alpha(out, a) for a in (0.5, 1.0)}
+    a1 = out["at"]["1"]
+    out["line"] = (f"wc(0.5) ≤ {out['at']['0.5']['upper']:.4g}, wc({a1['alpha']:g}) in "
+                   f"[{a1['lower']:.4g}, {a1['upper']:.4g}]")
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def plot_case(case: str, results: dict, path: Path) -> Path:
+    fig, ax = plots.figure()
+    ax = ax[0, 0]
+    for name in controller_order(results):
+        r = results[name]
+        from .common import num
+        al = np.asarray(r["alpha"], float)
+        up = np.array([num(x) for x in r["upper"]])
+        lo = np.array([num(x) for x in r["lower"]])
+        col = plots.color(name)
+        ax.semilogy(al, np.where(np.isfinite(up), up, np.nan), "-o", color=col, ms=3, label=f"{name} upper")
+        ax.semilogy(al, np.where(np.isfinite(lo), lo, np.nan), "--x", color=col, ms=4, label=f"{name} lower")
+        bad = al[~np.isfinite(lo)]
+        if bad.size:
+            ax.axvline(bad[0], color=col, ls=":", lw=1)
+            ax.text(bad[0], 1.0, f" {name} destabilised", color=col, fontsize=7, rotation=90, va="bottom")
+    ax.axhline(1.0, color="0.5", lw=0.8)
+    ax.set_xlabel("size of the real aero perturbation α (max |δ_i|)")
+    ax.set_ylabel("worst-case ‖performance‖∞")
+    ax.set_title(f"Performance degradation (wcperf), case: {case}\n(dotted vertical: a real δ of that size "
+                 "destabilises the loop)", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    return plots.save(fig, path)
+
+
+def write_case(case, results, out, settings):
+    d = case_dir(out, case)
+    js = write_json(d / f"{KEY}.json", {"analysis": KEY, "case": case, "settings": settings.as_dict(),
+                                        "controllers": {n: results[n] for n in controller_order(results)}})
+    return [js, plot_case(case, results, d / f"{KEY}.png")]
+
+
+if __name__ == "__main__":
+    raise SystemExit(analysis_main(KEY, description=__doc__.split("\n")[0]))

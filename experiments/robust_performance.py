@@ -1,0 +1,25 @@
+"""Robust performance (guide figure 7-40): mixed μ with blk [[-1,0]]*9 + [[6,9]] on the 18×15 closed loop.
+
+``python -m experiments.robust_performance --out DIR --points N --cases original,no_delay,...`` writes
+``DIR/<case>/rp.json`` and ``DIR/<case>/rp.png`` for k_h, k_x, k_mu (those stored) and k_h_resynth
+(k_h re-synthesised on each case). Computation: :mod:`experiments.mu_analysis`.
+"""
+
+from __future__ import annotations
+
+from . import mu_analysis
+from .common import analysis_main
+
+KEY = "rp"
+
+
+def compute(case, controller, settings):
+    return mu_analysis.compute_mu(KEY, case, controller, settings)
+
+
+def write_case(case, results, out, settings):
+    return mu_analysis.write_case(KEY, case, results, out, settings)
+
+
+if __name__ == "__main__":
+    raise SystemExit(analysis_main(KEY, description=__doc__.split("\n")[0]))
