@@ -35,26 +35,20 @@ def state_space_data(sys) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
 def frequency_response(sys, omega) -> np.ndarray:
     r"""``G(jω) = C (jωI − A)^{-1} B + D`` at every ω: an (nw, p, m) complex array.
 
-    Computed on the Hessenberg form of A (one reduction, then a batched solve), which is both faster and
-    better conditioned than the eigen-decomposition for the lightly damped, badly scaled models of flight
-    control.
+    Solved directly on the given realisation (batched over ω): an orthogonal reduction first would mix
+    the sparse, badly scaled state-space data of an interconnection and lose the small entries.
     """
-    import scipy.linalg as sla
-
     w = check_frequencies(omega)
     A, B, C, D = state_space_data(sys)
     n = A.shape[0]
     if n == 0:
         return np.broadcast_to(D.astype(complex), (w.size, *D.shape)).copy()
-    H, Q = sla.hessenberg(A, calc_q=True)
-    Bh, Ch = Q.T @ B, C @ Q
-    eye = np.eye(n)
-    lhs = 1j * w[:, None, None] * eye[None] - H[None]
+    lhs = 1j * w[:, None, None] * np.eye(n)[None] - A[None]
     try:
-        X = np.linalg.solve(lhs, np.broadcast_to(Bh.astype(complex), (w.size, n, B.shape[1])))
+        X = np.linalg.solve(lhs, np.broadcast_to(B.astype(complex), (w.size, n, B.shape[1])))
     except np.linalg.LinAlgError:
         raise MuInputError("the system has a pole on the imaginary axis at one of the frequencies") from None
-    return Ch[None] @ X + D[None]
+    return C[None] @ X + D[None]
 
 
 def poles(sys) -> np.ndarray:

@@ -39,6 +39,7 @@ import control
 import numpy as np
 
 from .errors import MuError, MuInputError
+from .frequency import frequency_response  # noqa: F401  (re-exported: part of this module's API)
 
 __all__ = [
     "HinfSynthesisError", "HinfStep", "HinfResult", "hinf_fixed_gamma", "hinfsyn_bisect",
@@ -131,18 +132,6 @@ def lower_lft(P: control.StateSpace, K: control.StateSpace) -> control.StateSpac
     states = list(P.state_labels) + [f"K.{s}" for s in K.state_labels]
     return control.ss(a_cl, b_cl, c_cl, d_cl, states=states, inputs=list(P.input_labels[:nw]),
                       outputs=list(P.output_labels[:nz]), name=f"{P.name}*{K.name}")
-
-
-def frequency_response(sys: control.StateSpace, omega) -> np.ndarray:
-    """``C (jωI − A)⁻¹ B + D`` as an (nω, p, m) complex array, by direct solves on the given realisation."""
-    omega = np.atleast_1d(np.asarray(omega, float))
-    a, b, c, d = (np.asarray(m, float) for m in (sys.A, sys.B, sys.C, sys.D))
-    n = a.shape[0]
-    if n == 0:
-        return np.broadcast_to(d.astype(complex), (omega.size,) + d.shape).copy()
-    x = np.linalg.solve(1j * omega[:, None, None] * np.eye(n) - a,
-                        np.broadcast_to(b.astype(complex), (omega.size,) + b.shape))
-    return c @ x + d
 
 
 def default_omega(n: int = 600) -> np.ndarray:
