@@ -14,7 +14,7 @@ import numpy as np
 from .balancing import osborne_bound, perron_bound
 from .certificate import Scalings, bound_from_scalings, check_upper_certificate, identity_scalings
 from .errors import MuInputError, MuSolverWarning
-from .lmi import dinkelbach
+from .lmi import LmiOutcome, dinkelbach
 from .smooth import smooth_scalings
 from .results import BoundStack, LowerBound, UpperBound, check_lower_witness, stack
 from .structure import as_structure, BlockStructure
@@ -51,22 +51,26 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
         opts = dict(lower=lower / nrm, rtol=rtol, max_steps=max_steps, time_limit=time_limit, backend=backend)
         if fast:
             # BFGS on the eigenvalue form gets close to the optimum in milliseconds; the SDP steps polish.
-            cand = smooth_scalings(Mn, s, start, use_g=False)
-            if bound_from_scalings(Mn, cand) < bound_from_scalings(Mn, start):
-                start = cand
-        if s.has_real:
-            # Mixed structures: first the D optimum (a well-posed problem), then D and G from there. From a
-            # poor start the D,G iteration can follow an ill-conditioned path (a real block's d → 0, G → ∞)
-            # and stall above even the plain D optimum; this order rules that out, so the mixed bound never
-            # exceeds the complex one.
-            pre = dinkelbach(Mn, s, start, use_g=False, **opts)
-            if pre.failure is None:
-                start = pre.scalings
-            if fast:
-                cand = smooth_scalings(Mn, s, start, use_g=True)
+            # With real blocks: D first (a convex problem), then D and G from there.
+            for use_g in ((False, True) if s.has_real else (False,)):
+                cand = smooth_scalings(Mn, s, start, use_g=use_g)
                 if bound_from_scalings(Mn, cand) < bound_from_scalings(Mn, start):
                     start = cand
+                if not use_g:
+                    d_only = start
         out = dinkelbach(Mn, s, start, **opts)
+        # BFGS uses one d per block, so with repeated scalar blocks its D is no yardstick for the D optimum.
+        repeated = any(b.is_scalar and b.rows > 1 for b in s.blocks)
+        if s.has_real and (not fast or repeated or out.value > bound_from_scalings(Mn, d_only) * (1 - 1e-3)):
+            # G bought (almost) nothing: the D,G iteration may have followed an ill-conditioned path
+            # (a real block's d → 0, G → ∞) and stalled above even the plain D optimum. Redo it from the
+            # D optimum, which makes the mixed bound never exceed the complex one.
+            pre = dinkelbach(Mn, s, d_only if fast else start, use_g=False, **opts)
+            if pre.failure is None:
+                again = dinkelbach(Mn, s, pre.scalings, **opts)
+                best = min((out, pre, again), key=lambda o: o.value)
+                out = LmiOutcome(best.value, best.scalings, out.steps + pre.steps + again.steps, best.status,
+                                 out.failure if best is out else None)
         sc, iters, status = out.scalings, out.steps, out.status
         if out.failure:
             fallback = f"LMI solver failed ({out.failure}); returned the best certified scalings found"

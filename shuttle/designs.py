@@ -89,7 +89,7 @@ def uncertainty_scaled_olic(case: "str | ActuatorCase" = "original", alpha: floa
     b[:, CL_PERT] *= alpha
     d[:, CL_PERT] *= alpha
     return control.ss(P.A, b, P.C, d, inputs=list(P.input_labels), outputs=list(P.output_labels),
-                      states=list(P.state_labels), name=f"{P.name}_unc{alpha:g}")
+                      states=list(P.state_labels), name="olic_unc_" + f"{alpha:g}".replace(".", "p"))
 
 
 def _reduce(dk: DKResult, reduce_tol: float):
