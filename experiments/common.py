@@ -399,6 +399,23 @@ def run_tasks(tasks: list[Task], settings: Settings, *, parallel: str = "jobs", 
     return results
 
 
+def parallel_calls(calls, *, parallel: str = "jobs", workers: int = 2) -> list:
+    """Run ``[(fn, args), ...]`` (top-level functions) on a forked pool for ``parallel="jobs"``, else in
+    order; returns their results in order (used for the figures, which take ~1 s each)."""
+    if parallel == "jobs" and workers > 1 and len(calls) > 1:
+        import matplotlib.pyplot  # noqa: F401  (imported once, before the fork)
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futs = [pool.submit(fn, *args) for fn, args in calls]
+            return [f.result() for f in futs]
+    return [fn(*args) for fn, args in calls]
+
+
+def write_outputs(analysis: str, case: str, results: dict, out: Path, settings: Settings) -> list:
+    """``module(analysis).write_case`` (a top-level function for :func:`parallel_calls`)."""
+    return module(analysis).write_case(case, results, Path(out), settings)
+
+
 def plan(analyses, cases, controllers, *, resynth: bool = True, resynth_analyses=RESYNTH_ANALYSES):
     """Tasks for every (analysis, case, controller) plus ``k_h_resynth`` per case for ``resynth_analyses``;
     returns ``(tasks, aliases)`` where ``aliases[(case, "k_h_resynth")] = "k_h"`` marks a re-synthesis
@@ -469,12 +486,11 @@ def analysis_main(analysis: str, argv=None, *, description: str = "") -> int:
     results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers, followup=followup)
     apply_aliases(results, aliases)
     report_errors(results)
-    for case in args.cases:
-        for a in want:
-            res = by_case(results, a).get(case, {})
-            if res:
-                for path in module(a).write_case(case, res, Path(args.out), settings):
-                    log(f"wrote {path}")
+    calls = [(write_outputs, (a, case, by_case(results, a)[case], Path(args.out), settings))
+             for case in args.cases for a in want if by_case(results, a).get(case)]
+    for paths in parallel_calls(calls, parallel=args.parallel, workers=args.workers):
+        for path in paths:
+            log(f"wrote {path}")
     return 0
 
 

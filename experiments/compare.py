@@ -34,8 +34,9 @@ import numpy as np
 
 from . import plots
 from .common import (ANALYSES, CASE_NAMES, MU_ANALYSES, RESYNTH, RESYNTH_ANALYSES, T0, Task, add_common_arguments,
-                     apply_aliases, available_controllers, by_case, controller_order, finite, jsonable, log, module,
-                     num, plan, report_errors, run_tasks, settings_from_args, step_followup, write_json)
+                     apply_aliases, available_controllers, by_case, controller_order, finite, log, num,
+                     parallel_calls, plan, report_errors, run_tasks, settings_from_args, step_followup, write_json,
+                     write_outputs)
 from .metrics import REF, compare as compare_metrics, curve
 
 ALL_ANALYSES = ("np", "rs_complex", "rs_real", "rp", "wcperf", "step")
@@ -250,11 +251,9 @@ def run(args) -> dict:
     compute_seconds = time.perf_counter() - t
     apply_aliases(results, aliases)
     errors = report_errors(results)
-    for case in args.cases:
-        for a in ALL_ANALYSES:
-            res = by_case(results, a).get(case, {})
-            if res:
-                module(a).write_case(case, res, out, settings)
+    calls = [(write_outputs, (a, case, by_case(results, a)[case], out, settings))
+             for case in args.cases for a in ALL_ANALYSES if by_case(results, a).get(case)]
+    parallel_calls(calls, parallel=args.parallel, workers=args.workers)
     log(f"per-case JSON and figures written under {out}/<case>/")
     cpu = sum(r.get("elapsed", 0.0) for r in results.values() if not r.get("alias_of"))
     return {"compute_seconds": compute_seconds, "task_seconds_total": cpu, "tasks": len(results),
@@ -263,25 +262,17 @@ def run(args) -> dict:
             "aliases": {f"{c}/{n}": s for (c, n), s in aliases.items()}, "settings": settings.as_dict()}
 
 
-def finish(out: Path, cases, run_info: dict) -> dict:
+def finish(out: Path, cases, run_info: dict, *, parallel: str = "jobs", workers: int = 2) -> dict:
     """summary.json, tables, overlays and the report from the JSON files in ``out``."""
     from . import report
 
     data = load(out, cases)
     names = controllers_in(data)
     cmp = compare_metrics(data, names)
-    figs = {}
-    for a in MU_ANALYSES:
-        p = plot_mu_overlay(data, a, out)
-        if p:
-            figs[a] = p.name
-    p = plot_wcperf_overlay(data, out)
-    if p:
-        figs["wcperf"] = p.name
-    for n in names:
-        p = plot_time_overlay(data, n, out)
-        if p:
-            figs[f"time_{n}"] = p.name
+    calls = ([(plot_mu_overlay, (data, a, out)) for a in MU_ANALYSES] + [(plot_wcperf_overlay, (data, out))]
+             + [(plot_time_overlay, (data, n, out)) for n in names])
+    keys = list(MU_ANALYSES) + ["wcperf"] + [f"time_{n}" for n in names]
+    figs = {k: p.name for k, p in zip(keys, parallel_calls(calls, parallel=parallel, workers=workers)) if p}
     log(f"cross-case figures: {', '.join(figs.values())}")
     settings = run_info.get("settings") or {}
     run_info = dict(run_info)
@@ -327,7 +318,7 @@ def main(argv=None) -> int:
         run_info["report_only"] = True
     else:
         run_info = run(args)
-    s = finish(out, args.cases, run_info)
+    s = finish(out, args.cases, run_info, parallel=args.parallel, workers=args.workers)
     log(f"study finished in {time.perf_counter() - T0:.1f}s wall")
     return 1 if run_info.get("errors") else 0
 

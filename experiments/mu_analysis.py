@@ -8,6 +8,12 @@
 Every μ analysis is :func:`mubounds.mu_sweep` (certified upper bounds, lower bounds with witnesses, peak
 refinement) plus an evaluation at ω = 0 (the DC matrix): a real pole crossing at s = 0 makes real μ peak
 exactly there, below any log grid. The reported peak is the larger of the sweep peak and the DC value.
+
+Real robust stability is computed *without warm starts* and at full accuracy on every grid point
+(:data:`SWEEP_OPTIONS`): measured on this model, the D,G iteration warm-started from the neighbouring
+frequency (mu_sweep's default) stalled up to 45 % above the LMI optimum at some points of the k_h curve
+(cold starts: within 3e-6 of it, and on the lower bound), which would fake differences between the cases'
+curves. For the complex and the robust-performance structures warm starts were harmless (≤ 3e-4).
 """
 
 from __future__ import annotations
@@ -24,6 +30,8 @@ from .common import (BLK_RP, BLK_RS_COMPLEX, BLK_RS_REAL, Settings, case_dir, cl
 
 BLOCKS = {"rs_complex": BLK_RS_COMPLEX, "rs_real": BLK_RS_REAL, "rp": BLK_RP}
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+#: per-analysis mu_sweep options (see the module docstring); None: the CLI's --grid-steps
+SWEEP_OPTIONS = {"rs_real": {"grid_steps": None, "upper_options": {"warm_start": False}}}
 
 
 def _system(kind: str, cl):
@@ -78,9 +86,10 @@ def compute_mu(kind: str, case: str, name: str, settings: Settings) -> dict:
     t0 = time.perf_counter()
     blk = BLOCKS[kind]
     sys = _system(kind, closed_loop(case, name))
+    opts = {"grid_steps": settings.grid_steps, **SWEEP_OPTIONS.get(kind, {})}
     sw = mu_sweep(sys, blk, settings.omega(), lower=settings.lower, refine=settings.refine,
                   executor=settings.sweep_executor, progress=settings.progress,
-                  label=f"{kind} {case}/{name}", grid_steps=settings.grid_steps)
+                  label=f"{kind} {case}/{name}", **opts)
     H0 = frequency_response(sys, [0.0])[0]
     dc_up = float(mu_upper(H0, blk).value)
     dc_lo_pt = mu_lower(H0, blk) if settings.lower else None
@@ -95,7 +104,8 @@ def compute_mu(kind: str, case: str, name: str, settings: Settings) -> dict:
            "sweep_peak_lower": float(sw.peak_lower), "sweep_peak_lower_omega": float(sw.peak_lower_omega),
            "dc_upper": dc_up, "dc_lower": dc_lo, "peak_at_dc": bool(dc_up > sw.peak),
            "refined": bool(sw.refined), "peak_at_edge": bool(sw.peak_at_edge),
-           "fallback_points": [int(i) for i in sw.fallback_points], "sweep_seconds": float(sw.elapsed)}
+           "fallback_points": [int(i) for i in sw.fallback_points], "sweep_seconds": float(sw.elapsed),
+           "sweep_options": opts}
     if witness is not None and kind in ("rs_real", "rp"):
         d = np.real(np.diag(np.asarray(witness))[:9])
         out["worst_delta_real"] = d  # the destabilising real δ's (size 1/lower)

@@ -70,3 +70,15 @@ def test_process_pool_and_dask_give_identical_results():
         dsk = mu_sweep(G, blk, w, executor=client.get_executor(), refine=False)
     np.testing.assert_array_equal(serial.upper, dsk.upper)
     np.testing.assert_array_equal(serial.lower, dsk.lower)
+
+
+def test_peak_at_the_grid_edge_is_flagged_and_data_input_checked():
+    G = control.ss([[-1e-3]], [[1.0]], [[1.0]], [[0.0]])  # |G| largest as ω → 0
+    res = mu_sweep(G, [[1, 1]], np.logspace(-1, 1, 9), executor="serial")
+    assert res.peak_at_edge and res.peak_omega == pytest.approx(0.1) and not res.refined
+    from mubounds import MuInputError
+
+    with pytest.raises(MuInputError, match="nw = len"):
+        mu_sweep(np.zeros((3, 1, 1)), [[1, 1]], [1.0, 2.0], executor="serial")
+    with pytest.raises(MuInputError, match="omega is required"):
+        mu_sweep(np.zeros((3, 1, 1)), [[1, 1]], None, executor="serial")
