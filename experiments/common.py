@@ -33,9 +33,9 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 CASE_NAMES = ("original", "no_delay", "slow_actuators")
-CASE_LABELS = {"original": "original (delay, nominal actuators)",
-               "no_delay": "no delay (3.1)",
-               "slow_actuators": "actuators at 90% (3.2)"}
+CASE_LABELS = {"original": "the guide's model (delay, nominal actuators)",
+               "no_delay": "both delays removed (assignment 3.1)",
+               "slow_actuators": "ζ and ω of both actuators at 90%, delays kept (assignment 3.2)"}
 CONTROLLERS = ("k_h", "k_x", "k_mu")
 RESYNTH = "k_h_resynth"
 ALL_CONTROLLERS = CONTROLLERS + (RESYNTH,)
@@ -81,7 +81,7 @@ class Settings:
     wmax: float = 1e3
     refine: bool = True                # golden-section refinement of the peak between grid points
     lower: bool = True                 # μ lower bounds
-    grid_steps: int | None = 2         # mu_sweep: SDP steps per grid point (None: full accuracy)
+    grid_steps: int | None = 2         # mu_sweep: SDP steps per grid point (None: full accuracy); RP, RS complex
     wcperf_points: int = 24            # wcperf grid: 0 plus log-spaced points 1e-2..1e2
     alphas: tuple = DEFAULT_ALPHAS
     t_final: float = 10.0              # s, step responses
@@ -134,7 +134,10 @@ def add_common_arguments(p: argparse.ArgumentParser, *, points_default: int = 10
     p.add_argument("--no-refine", action="store_true", help="no peak refinement between grid points")
     p.add_argument("--no-lower", action="store_true", help="skip the μ lower bounds")
     p.add_argument("--grid-steps", type=int, default=2,
-                   help="SDP steps per grid point in mu_sweep (0: full accuracy everywhere; default 2)")
+                   help="SDP steps per grid point after the BFGS start in mu_sweep, for RP (cold-started at every "
+                        "frequency) and complex RS (0: full accuracy; default 2: RP measured within 3e-4 of full "
+                        "accuracy at ~60%% of its cost; 1 step: 2%% off at steep points). Peaks and the largest local "
+                        "maxima are always solved to full accuracy; real RS always runs at full accuracy, cold")
     p.add_argument("--wcperf-points", type=int, default=24,
                    help="wcperf grid: 0 plus N log-spaced points 1e-2..1e2 rad/s (default 24)")
     p.add_argument("--alphas", type=parse_floats, default=DEFAULT_ALPHAS,
@@ -182,6 +185,8 @@ def _stored(name: str):
         meta = {}
     info = {"order": int(K.nstates), "source": f"shuttle/data/{name}.npz",
             "designed_on": (meta.get("case") or {}).get("name", "original")}
+    if meta.get("saved"):
+        info["saved"] = str(meta["saved"])
     if isinstance(meta.get("gamma"), (int, float)):
         info["gamma"] = float(meta["gamma"])
     return K, info
@@ -331,6 +336,7 @@ def run_task(task: Task, settings: Settings) -> dict:
     """Compute one task (in this process): the analysis module's ``compute``, timed; errors are caught and
     returned as ``{"error": ...}`` so one failure does not stop the study."""
     t = time.perf_counter()
+    log(f"start {task.label} (pid {os.getpid()})")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # MuSolverWarning per fallback point: counted in the results
@@ -377,22 +383,18 @@ def run_tasks(tasks: list[Task], settings: Settings, *, parallel: str = "jobs", 
     if parallel == "jobs" and workers > 1 and len(pending) > 1:
         ctx = multiprocessing.get_context("fork")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futs = {}
-            for task in pending:
-                log(f"start {task.label}")
-                futs[pool.submit(run_task, task, settings)] = task
+            futs = {pool.submit(run_task, task, settings): task for task in pending}
+            log(f"queued {len(pending)} tasks on {workers} worker processes (more follow as wcperf tasks finish)")
             while futs:
                 done, _ = wait(list(futs), return_when=FIRST_COMPLETED)
                 for f in done:
                     task = futs.pop(f)
                     for nt in finished(task, f.result()):
-                        log(f"start {nt.label}")
                         futs[pool.submit(run_task, nt, settings)] = nt
     else:
         queue = list(pending)
         while queue:
             task = queue.pop(0)
-            log(f"start {task.label}")
             queue.extend(finished(task, run_task(task, settings)))
     log(f"{len(results)} tasks in {time.perf_counter() - t0:.1f}s ({parallel}"
         f"{f', {workers} workers' if parallel == 'jobs' else ''})")

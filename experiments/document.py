@@ -91,7 +91,7 @@ class Doc:
                 lines += [f"**Table {ntab}.** {cap}", ""]
                 lines.append("| " + " | ".join(header) + " |")
                 lines.append("|" + "|".join("---" for _ in header) + "|")
-                lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+                lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in r) + " |" for r in rows]
                 lines += [""] + ([note, ""] if note else [])
             elif kind == "fig":
                 nfig += 1
@@ -103,6 +103,7 @@ class Doc:
 
     def latex(self) -> str:
         out = [r"\documentclass[10pt,a4paper]{article}",
+               r"\usepackage[T1]{fontenc}",
                r"\usepackage[margin=2cm]{geometry}",
                r"\usepackage{graphicx}",
                r"\usepackage{amsmath}",

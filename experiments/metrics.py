@@ -12,6 +12,7 @@ import numpy as np
 from .common import BAND, CASE_NAMES, MU_ANALYSES, RESYNTH, num
 
 REF = "original"
+SIGNIFICANT = 0.1  # band points where the reference curve is at least this fraction of its peak
 
 
 def pct(a, b) -> float:
@@ -28,25 +29,44 @@ def curve(res: dict):
             np.array([num(x) for x in c["lower"]]))
 
 
-def band_change(ref: dict, other: dict, band=BAND) -> dict:
+def band_change(ref: dict, other: dict, band=BAND, significant: float = SIGNIFICANT) -> dict:
     """Relative change of the upper curve, other vs ref, in % over the band: the largest in magnitude
-    (signed, with its frequency), the mean, and the fraction of band frequencies where other > ref."""
+    (signed, with its frequency) over all band points and over the band points where the reference curve
+    is at least ``significant`` × its peak (a change of a curve far below its peak says little), the mean,
+    the largest change in % of the reference peak, and the fraction of band frequencies where other > ref."""
     w0, u0, _ = curve(ref)
     w1, u1, _ = curve(other)
     if w0.shape != w1.shape or not np.allclose(w0, w1):
         u1 = np.interp(np.log(w0), np.log(w1), u1)
-    rel = 100.0 * (u1 - u0) / np.where(u0 > 0, u0, np.nan)
+    with np.errstate(all="ignore"):
+        rel = 100.0 * (u1 - u0) / np.where(u0 > 0, u0, np.nan)
+    peak0 = float(np.nanmax(u0)) if u0.size else math.nan
     m = (w0 >= band[0]) & (w0 <= band[1]) & np.isfinite(rel)
+    nan = {"max": math.nan, "max_abs": math.nan, "omega": math.nan, "mean": math.nan, "higher": math.nan,
+           "points": 0, "max_sig": math.nan, "omega_sig": math.nan, "level_sig": math.nan,
+           "level": math.nan, "max_vs_peak": math.nan, "rise": math.nan, "omega_rise": math.nan,
+           "fall": math.nan, "omega_fall": math.nan}
     if not np.any(m):
-        return {"max": math.nan, "max_abs": math.nan, "omega": math.nan, "mean": math.nan, "higher": math.nan,
-                "points": 0}
+        return nan
     r, w = rel[m], w0[m]
     k = int(np.argmax(np.abs(r)))
-    full = np.isfinite(rel)
-    kf = int(np.nanargmax(np.abs(np.where(full, rel, np.nan)))) if np.any(full) else 0
-    return {"max": float(r[k]), "max_abs": float(abs(r[k])), "omega": float(w[k]), "mean": float(np.mean(r)),
-            "higher": float(np.mean(r > 0)), "points": int(m.sum()),
-            "max_anywhere": float(rel[kf]) if np.any(full) else math.nan, "omega_anywhere": float(w0[kf])}
+    out = dict(nan)
+    out.update(max=float(r[k]), max_abs=float(abs(r[k])), omega=float(w[k]), mean=float(np.mean(r)),
+               higher=float(np.mean(r > 0)), points=int(m.sum()), level=float(u0[m][k] / peak0),
+               max_vs_peak=float(100.0 * np.max(np.abs(u1[m] - u0[m])) / peak0))
+    mid = math.sqrt(band[0] * band[1])  # geometric middle of the band
+    for tag, sub in (("low", m & (w0 < mid)), ("high", m & (w0 >= mid))):
+        out[f"mean_{tag}"] = float(np.mean(rel[sub])) if np.any(sub) else math.nan
+    out["mid"] = mid
+    ms = m & (u0 >= significant * peak0)
+    if np.any(ms):
+        rs, ws = rel[ms], w0[ms]
+        j = int(np.argmax(np.abs(rs)))
+        out.update(max_sig=float(rs[j]), omega_sig=float(ws[j]), level_sig=float(u0[ms][j] / peak0))
+        ip, ineg = int(np.argmax(rs)), int(np.argmin(rs))
+        out.update(rise=float(max(rs[ip], 0.0)), omega_rise=float(ws[ip]), fall=float(min(rs[ineg], 0.0)),
+                   omega_fall=float(ws[ineg]))
+    return out
 
 
 def compare(data: dict, controllers: list[str]) -> dict:
@@ -89,6 +109,10 @@ def compare(data: dict, controllers: list[str]) -> dict:
                     m0, m1 = s0[lab]["metrics"], s1[lab]["metrics"]
                     e[lab] = {k: {"from": num(m0[k]), "to": num(m1[k]), "pct": pct(m0[k], m1[k])}
                               for k in m0 if k != "finite"}
+                    e[lab]["signal_diff_pct"] = signal_diffs(s0[lab]["series"], s1[lab]["series"])
+                e["same_delta"] = bool(np.allclose(np.asarray(s0["delta"], float), np.asarray(s1["delta"], float)))
+                e["delta_from"], e["delta_to"] = s0["delta"], s1["delta"]
+                e["source_from"], e["source_to"] = s0["delta_source"], s1["delta_source"]
     for c in cases:
         for a in MU_ANALYSES:
             r0 = data[c].get(a, {}).get("k_h")
@@ -101,6 +125,26 @@ def compare(data: dict, controllers: list[str]) -> dict:
     return out
 
 
+SIGNALS = ("phi", "ny", "turn_err", "bank_err", "theta_ele_dot", "theta_rud_dot", "theta_ele_ddot",
+           "theta_rud_ddot")
+
+
+def signal_diffs(a: dict, b: dict) -> dict:
+    """``100 · max_t |y_b(t) − y_a(t)| / max_t |y_a(t)|`` per signal (same time grid; NaN if not)."""
+    out = {}
+    ta, tb = np.asarray(a["t"], float), np.asarray(b["t"], float)
+    for s in SIGNALS:
+        if s not in a or s not in b or ta.shape != tb.shape:
+            out[s] = math.nan
+            continue
+        ya = np.array([num(v) for v in a[s]])
+        yb = np.array([num(v) for v in b[s]])
+        ref = np.nanmax(np.abs(ya)) if ya.size else math.nan
+        with np.errstate(all="ignore"):
+            out[s] = float(100.0 * np.nanmax(np.abs(yb - ya)) / ref) if ref and np.isfinite(ref) else math.nan
+    return out
+
+
 def _wc_curve_change(w0: dict, w1: dict) -> dict:
     """Largest relative change of the wcperf upper bound over the α values where both are finite."""
     a = np.asarray(w0["alpha"], float)
@@ -108,7 +152,8 @@ def _wc_curve_change(w0: dict, w1: dict) -> dict:
     u1 = np.array([num(x) for x in w1["upper"]])
     if u0.shape != u1.shape:
         return {"pct": math.nan, "alpha": math.nan}
-    rel = 100 * (u1 - u0) / u0
+    with np.errstate(all="ignore"):
+        rel = 100 * (u1 - u0) / u0
     ok = np.isfinite(rel) & (a > 0)
     if not np.any(ok):
         return {"pct": math.nan, "alpha": math.nan}
@@ -116,8 +161,10 @@ def _wc_curve_change(w0: dict, w1: dict) -> dict:
     return {"pct": float(rel[k]), "alpha": float(a[k])}
 
 
-def extremes(cmp: dict, case: str) -> dict:
-    """Largest |peak change| and largest |band change| over every controller and μ analysis of ``case``."""
+def extremes(cmp: dict, case: str, key: str = "max_sig") -> dict:
+    """Largest |peak change| and largest |band change| (``key``: ``"max_sig"`` where the curve is significant,
+    ``"max"`` anywhere in the band) over every controller and μ analysis of ``case``."""
+    wkey = "omega_sig" if key == "max_sig" else "omega"
     best_peak, best_band = (0.0, None), (0.0, None)
     for n, per in cmp["cases"].get(case, {}).items():
         for a in MU_ANALYSES:
@@ -126,7 +173,7 @@ def extremes(cmp: dict, case: str) -> dict:
                 continue
             if math.isfinite(e["peak_pct"]) and abs(e["peak_pct"]) >= abs(best_peak[0]):
                 best_peak = (e["peak_pct"], (n, a))
-            b = e["band"]["max"]
+            b = e["band"][key]
             if math.isfinite(b) and abs(b) >= abs(best_band[0]):
-                best_band = (b, (n, a, e["band"]["omega"]))
+                best_band = (b, (n, a, e["band"][wkey], e["band"]["level_sig" if key == "max_sig" else "level"]))
     return {"peak": best_peak, "band": best_band}

@@ -9,11 +9,12 @@ Every μ analysis is :func:`mubounds.mu_sweep` (certified upper bounds, lower bo
 refinement) plus an evaluation at ω = 0 (the DC matrix): a real pole crossing at s = 0 makes real μ peak
 exactly there, below any log grid. The reported peak is the larger of the sweep peak and the DC value.
 
-Real robust stability is computed *without warm starts* and at full accuracy on every grid point
-(:data:`SWEEP_OPTIONS`): measured on this model, the D,G iteration warm-started from the neighbouring
-frequency (mu_sweep's default) stalled up to 45 % above the LMI optimum at some points of the k_h curve
-(cold starts: within 3e-6 of it, and on the lower bound), which would fake differences between the cases'
-curves. For the complex and the robust-performance structures warm starts were harmless (≤ 3e-4).
+Warm starts between frequencies are switched off for the real RS and the RP sweeps (:data:`SWEEP_OPTIONS`):
+measured on this model, the D,G iteration warm-started from the neighbouring frequency (mu_sweep's default)
+stalled up to 45 % above the LMI optimum at some points of the k_h real RS curve and 1.3 % above it on
+the k_h RP curve at 1.05 rad/s (2 steps), which fakes differences between the cases' curves. Cold starts:
+real RS at full accuracy within 3e-6 of the optimum, RP with 2 SDP steps per grid point within 3e-4, for
+~15 % more time than warm. Complex RS: warm starts harmless (exact to 1e-9).
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ from .common import (BLK_RP, BLK_RS_COMPLEX, BLK_RS_REAL, Settings, case_dir, cl
 BLOCKS = {"rs_complex": BLK_RS_COMPLEX, "rs_real": BLK_RS_REAL, "rp": BLK_RP}
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 #: per-analysis mu_sweep options (see the module docstring); None: the CLI's --grid-steps
-SWEEP_OPTIONS = {"rs_real": {"grid_steps": None, "upper_options": {"warm_start": False}}}
+SWEEP_OPTIONS = {"rs_real": {"grid_steps": None, "upper_options": {"warm_start": False}},
+                 "rp": {"upper_options": {"warm_start": False}}}
 
 
 def _system(kind: str, cl):

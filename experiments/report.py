@@ -12,13 +12,14 @@ import math
 
 from .common import BAND, CASE_LABELS, CASE_NAMES, MU_ANALYSES, RESYNTH, num
 from .document import Doc
-from .metrics import REF, extremes
+from .metrics import REF, SIGNIFICANT, extremes
 
 NAMES = {"np": "NP", "rs_complex": "RS complex", "rs_real": "RS real", "rp": "RP"}
 LONG = {"np": "nominal performance σ̄", "rs_complex": "complex robust-stability μ",
         "rs_real": "real robust-stability μ", "rp": "robust-performance μ"}
 GUIDE = {"rp_k_mu": 1.22, "rp_k_x": 1.56, "rs_real_k_h": 0.66, "rp_k_h": 14.0, "rsc_k_mu_upper": 0.99,
          "rsc_k_mu_refined": 0.90, "rsc_k_mu_lower": 0.90}
+MEAN_TOL = 0.5  # %: a band-mean change smaller than this counts as no change
 REFERENCES = [
     "J. C. Doyle, K. Lenz and A. Packard, “Design examples using μ-synthesis: Space Shuttle lateral axis FCS "
     "during reentry,” in Modelling, Robustness and Sensitivity Reduction in Control Systems, NATO ASI Series "
@@ -97,7 +98,7 @@ def case_row(data, c, n) -> list[str]:
 
 
 def case_table(doc: Doc, data, c, names):
-    doc.table(f"Case {c} ({CASE_LABELS.get(c, c)}): peaks with upper / lower bounds and the peak frequency "
+    doc.table(f"Case {c}, {CASE_LABELS.get(c, c)}: peaks with upper / lower bounds and the peak frequency "
               "(rad/s); worst-case performance at α = ½ and 1; step response overshoot and 2% settling time.",
               HEADER, [case_row(data, c, n) for n in names if any(_get(data, c, a, n) for a in MU_ANALYSES)],
               note="UB/LB: certified upper bound / lower bound with a destabilising witness. ∞: a real perturbation "
@@ -123,10 +124,17 @@ def change_rows(cmp, c, names):
                 continue
             b = e["band"]
             rows.append([n, NAMES[a], f"{f4(e['from'])} ({fw(e['omega_from'])})", f"{f4(e['to'])} ({fw(e['omega_to'])})",
-                         fp(e["peak_pct"]), f"{fp(b['max'], 1)} ({fw(b['omega'])})", fp(b["mean"], 1),
+                         fp(e["peak_pct"]), f"{fp(b['max_sig'], 1)} ({fw(b['omega_sig'])})",
+                         f"{fp(b['max'], 1)} ({fw(b['omega'])}, level {f4(b['level'], 2)})",
+                         fp(b["mean"], 1), f"{fp(b.get('rise'), 1)} ({fw(b.get('omega_rise'))}) / "
+                                           f"{fp(b.get('fall'), 1)} ({fw(b.get('omega_fall'))})",
+                         f"{f4(b['max_vs_peak'], 2)}%",
                          f"{100 * b['higher']:.0f}%" if math.isfinite(b["higher"]) else "–"])
     return ["controller", "test", "peak original (ω)", f"peak {c} (ω)", "peak change",
-            f"largest change {BAND[0]:g}–{BAND[1]:g} rad/s (ω)", "mean change in band", "band points higher"], rows
+            f"largest change, {BAND[0]:g}–{BAND[1]:g} rad/s, curve ≥ {SIGNIFICANT:g}·peak (ω)",
+            "largest change anywhere in the band (ω, level/peak)",
+            "mean change in band", f"largest rise / fall, curve ≥ {SIGNIFICANT:g}·peak (ω)",
+            "largest abs. change in band / peak", "band points higher"], rows
 
 
 def step_rows(data, names):
@@ -199,34 +207,61 @@ def _effect_section(doc: Doc, data, cmp, figs, c, names, title, what):
         doc.p(f"The case {c} was not part of this run.")
         return
     ex = extremes(cmp, c)
+    exa = extremes(cmp, c, "max")
     (pk, pwhere), (bd, bwhere) = ex["peak"], ex["band"]
     if pwhere and bwhere:
         pe = cmp["cases"][c][pwhere[0]][pwhere[1]]
-        be = cmp["cases"][c][bwhere[0]][bwhere[1]]
-        doc.p(f"Case {c}: {_case_desc(c)}, against the original case ({_case_desc(REF)}). Over the "
-              f"{len(cmp['cases'][c])} controllers and the four frequency-domain tests, {what} moves the peaks by at "
-              f"most {abs(pk):.2f}% (largest: the {LONG[pwhere[1]]} of {pwhere[0]}, from {f4(pe['from'])} to "
-              f"{f4(pe['to'])}, {fp(pk)}), whereas the upper-bound curves between {BAND[0]:g} and {BAND[1]:g} rad/s "
-              f"change by up to {abs(bd):.1f}% (the {LONG[bwhere[1]]} of {bwhere[0]} at {fw(bwhere[2])} rad/s, "
-              f"{fp(bd, 1)}). A comparison of the peaks alone would therefore "
-              + ("report almost no effect and miss it." if abs(pk) <= 2.0 and abs(bd) > 2 * abs(pk) else
-                 "already show the effect; the band changes quantify where it acts."))
+        txt = (f"Case {c}: {_case_desc(c)}, against the original case ({_case_desc(REF)}). Over the "
+               f"{len(cmp['cases'][c])} controllers and the four frequency-domain tests, {what} moves the peaks by "
+               f"at most {abs(pk):.2f}% (largest: the {LONG[pwhere[1]]} of {pwhere[0]}, from {f4(pe['from'])} to "
+               f"{f4(pe['to'])}, {fp(pk)}), whereas the upper-bound curves between {BAND[0]:g} and {BAND[1]:g} rad/s "
+               f"change by up to {abs(bd):.1f}% where they are at least {SIGNIFICANT:g} of their peak (the "
+               f"{LONG[bwhere[1]]} of {bwhere[0]} at {fw(bwhere[2])} rad/s, {fp(bd, 1)}, curve at "
+               f"{f4(bwhere[3], 2)} of its peak)")
+        (ba, bawhere) = exa["band"]
+        if bawhere and abs(ba) > abs(bd) + 0.05:
+            txt += (f"; counting every band frequency the largest pointwise change is {fp(ba, 1)} (the "
+                    f"{LONG[bawhere[1]]} of {bawhere[0]} at {fw(bawhere[2])} rad/s, where the curve is only "
+                    f"{f4(bawhere[3], 2)} of its peak)")
+        txt += (". A comparison of the peaks alone would therefore " +
+                ("report almost no effect and miss it." if abs(pk) <= 2.0 and abs(bd) > 2 * abs(pk) else
+                 "already show an effect; the band changes show where it acts."))
+        doc.p(txt)
     # direction in the band, over all controllers and tests
-    means = [e["band"]["mean"] for per in cmp["cases"][c].values() for a, e in per.items()
+    pairs = [(n, a, e["band"]) for n, per in cmp["cases"][c].items() for a, e in per.items()
              if a in MU_ANALYSES and math.isfinite(e["band"]["mean"])]
-    highs = [e["band"]["higher"] for per in cmp["cases"][c].values() for a, e in per.items()
-             if a in MU_ANALYSES and math.isfinite(e["band"]["higher"])]
-    if means:
-        up = sum(m > 0 for m in means)
-        doc.p(f"Direction: in {up} of the {len(means)} (controller, test) pairs the {c} curve lies above the "
-              f"original one on average over the band (mean changes from {fp(min(means), 1)} to {fp(max(means), 1)}; "
-              f"on average {100 * sum(highs) / len(highs):.0f}% of the band frequencies are higher). "
-              + ("Higher μ or σ̄ there means less margin: " + what + " costs robustness and performance in the "
-                 "actuator band." if up > len(means) / 2 else
-                 "Lower μ or σ̄ there means more margin: " + what + " helps in the actuator band."))
+    if pairs:
+        up = [p for p in pairs if p[2]["mean"] > MEAN_TOL and p[2]["higher"] > 0.5]
+        down = [p for p in pairs if p[2]["mean"] < -MEAN_TOL and p[2]["higher"] < 0.5]
+        flat = [p for p in pairs if abs(p[2]["mean"]) <= MEAN_TOL and p[2]["max_vs_peak"] < 1.0]
+        mixed = [p for p in pairs if p not in up and p not in down and p not in flat]
+        txt = (f"Direction over the band, for the {len(pairs)} (controller, test) pairs: the {c} curve is higher "
+               f"(band mean above +{MEAN_TOL:g}% and most band frequencies higher) in {len(up)}, lower in "
+               f"{len(down)}, practically unchanged (|mean| ≤ {MEAN_TOL:g}% and nowhere more than 1% of the peak) in "
+               f"{len(flat)} and mixed in {len(mixed)}.")
+        if mixed:
+            r = max(mixed, key=lambda p: _finite_or(p[2].get("rise"), -math.inf))
+            f_ = min(mixed, key=lambda p: _finite_or(p[2].get("fall"), math.inf))
+            txt += (f" In the mixed pairs the curve rises by up to {fp(r[2]['rise'], 1)} (the {LONG[r[1]]} of {r[0]} "
+                    f"at {fw(r[2]['omega_rise'])} rad/s) and falls by up to {fp(f_[2]['fall'], 1)} (the "
+                    f"{LONG[f_[1]]} of {f_[0]} at {fw(f_[2]['omega_fall'])} rad/s)")
+            rises = [p[2]['omega_rise'] for p in mixed if _finite_or(p[2].get('rise'), 0) > MEAN_TOL]
+            falls = [p[2]['omega_fall'] for p in mixed if _finite_or(p[2].get('fall'), 0) < -MEAN_TOL]
+            where = [f"the rises (> {MEAN_TOL:g}%) lie at {_span(rises)} rad/s"] if rises else []
+            where += [f"the falls (< −{MEAN_TOL:g}%) at {_span(falls)} rad/s"] if falls else []
+            txt += ("; " + " and ".join(where) if where else "") + "."
+        if len(up) > max(len(down), len(mixed)):
+            txt += " Higher μ or σ̄ means less margin: " + what + " mostly costs robustness/performance in the band."
+        elif len(down) > max(len(up), len(mixed)):
+            txt += " Lower μ or σ̄ means more margin: " + what + " mostly helps in the band."
+        elif mixed:
+            txt += (" The effect changes sign inside the band, so neither 'better' nor 'worse' describes it; the "
+                    "table gives the largest rise and fall of each pair.")
+        doc.p(txt)
     h, rows = change_rows(cmp, c, names)
     doc.table(f"{c} vs original: peaks and the change of the upper-bound curves in the "
-              f"{BAND[0]:g}–{BAND[1]:g} rad/s band (signed, %, relative to the original curve).", h, rows)
+              f"{BAND[0]:g}–{BAND[1]:g} rad/s band (signed, %, relative to the original curve at the same "
+              f"frequency).", h, rows)
     for n in names:
         per = cmp["cases"][c].get(n)
         if not per:
@@ -238,7 +273,9 @@ def _effect_section(doc: Doc, data, cmp, figs, c, names, title, what):
                 b = e["band"]
                 lines.append(f"{NAMES[a]}: peak {f4(e['from'])} → {f4(e['to'])} ({fp(e['peak_pct'])}) at "
                              f"{fw(e['omega_from'])} → {fw(e['omega_to'])} rad/s; in {BAND[0]:g}–{BAND[1]:g} rad/s "
-                             f"up to {fp(b['max'], 1)} at {fw(b['omega'])} rad/s (mean {fp(b['mean'], 1)}).")
+                             f"up to {fp(b['max_sig'], 1)} at {fw(b['omega_sig'])} rad/s where the curve is ≥ "
+                             f"{SIGNIFICANT:g} of its peak (anywhere in the band {fp(b['max'], 1)} at "
+                             f"{fw(b['omega'])} rad/s; mean {fp(b['mean'], 1)}).")
         w = per.get("wcperf")
         if w:
             h5, h1 = w["0.5"], w["1"]
@@ -249,17 +286,28 @@ def _effect_section(doc: Doc, data, cmp, figs, c, names, title, what):
         s = per.get("step")
         if s:
             m = s["nominal"]
-            lines.append(f"step (nominal): overshoot {f4(m['overshoot_pct']['from'], 3)}% → "
-                         f"{f4(m['overshoot_pct']['to'], 3)}%, settling {f4(m['settling_time']['from'], 3)} → "
-                         f"{f4(m['settling_time']['to'], 3)} s; peak elevon rate {fp(m['peak_ele_rate']['pct'], 1)}, "
-                         f"rudder rate {fp(m['peak_rud_rate']['pct'], 1)}, elevon acceleration "
-                         f"{fp(m['peak_ele_accel']['pct'], 1)}, rudder acceleration {fp(m['peak_rud_accel']['pct'], 1)}, "
-                         f"n_y {fp(m['peak_ny']['pct'], 1)}.")
+            d = m.get("signal_diff_pct", {})
+            lines.append(f"step (nominal): overshoot {_v(m, 'overshoot_pct', 'from')}% → "
+                         f"{_v(m, 'overshoot_pct', 'to')}%, settling {_v(m, 'settling_time', 'from')} → "
+                         f"{_v(m, 'settling_time', 'to')} s; peak n_y {_pc(m, 'peak_ny')}; RMS elevon / "
+                         f"rudder rate {_pc(m, 'rms_ele_rate')} / {_pc(m, 'rms_rud_rate')}, RMS "
+                         f"elevon / rudder acceleration {_pc(m, 'rms_ele_accel')} / "
+                         f"{_pc(m, 'rms_rud_accel')}, peak rudder acceleration "
+                         f"{_pc(m, 'peak_rud_accel')}; largest pointwise difference of the time histories "
+                         f"(in % of the original signal's peak): elevon rate {f4(d.get('theta_ele_dot'), 3)}%, "
+                         f"rudder rate {f4(d.get('theta_rud_dot'), 3)}%, elevon acceleration "
+                         f"{f4(d.get('theta_ele_ddot'), 3)}%, rudder acceleration {f4(d.get('theta_rud_ddot'), 3)}%, "
+                         f"φ {f4(d.get('phi'), 3)}%.")
             mp = s["perturbed"]
-            lines.append(f"step (perturbed): overshoot {f4(mp['overshoot_pct']['from'], 3)}% → "
-                         f"{f4(mp['overshoot_pct']['to'], 3)}%, peak elevon acceleration "
-                         f"{fp(mp['peak_ele_accel']['pct'], 1)}, rudder acceleration "
-                         f"{fp(mp['peak_rud_accel']['pct'], 1)}.")
+            dp = mp.get("signal_diff_pct", {})
+            if "same_delta" in s:
+                lines.append("perturbed responses use " + ("the same δ in both cases" if s["same_delta"] else
+                             f"different δ: {s['source_from']} {_dv(s['delta_from'])} (original) vs "
+                             f"{s['source_to']} {_dv(s['delta_to'])} ({c}), each the worst case found for its case")
+                             + ".")
+            lines.append(f"step (perturbed): overshoot {_v(mp, 'overshoot_pct', 'from')}% → "
+                         f"{_v(mp, 'overshoot_pct', 'to')}%; largest pointwise difference: φ "
+                         f"{f4(dp.get('phi'), 3)}%, rudder acceleration {f4(dp.get('theta_rud_ddot'), 3)}%.")
         doc.p(f"**{n}** ({c} vs original):")
         doc.bullets(lines)
     # re-synthesis
@@ -273,10 +321,22 @@ def _effect_section(doc: Doc, data, cmp, figs, c, names, title, what):
         r0 = _get(data, c, "np", "k_h")
         g0 = (r0 or {}).get("controller_info", {}).get("gamma")
         parts = [f"{NAMES[a]} {f4(e['fixed'])} → {f4(e['resynth'])} ({fp(e['peak_pct'])}; in the band up to "
-                 f"{fp(e['band']['max'], 1)} at {fw(e['band']['omega'])} rad/s)" for a, e in rs.items()]
-        doc.p(f"Re-synthesis: k_h designed again on the {c} case (k_h_resynth, γ = {f4(g.get('gamma'))}, bisection "
-              f"tolerance 0.1, against γ = {f4(g0)} of k_h designed on the original case) compared with k_h on the "
-              f"same {c} plant: " + "; ".join(parts) + ".")
+                 f"{fp(e['band']['max_sig'], 1)} at {fw(e['band']['omega_sig'])} rad/s)" for a, e in rs.items()]
+        txt = (f"Re-synthesis: k_h designed again on the {c} case (k_h_resynth, γ = {f4(g.get('gamma'))} with the "
+               f"guide's bisection tolerance 0.1, against γ = {f4(g0)} for k_h designed on the original case), compared "
+               f"with the original k_h on the same {c} plant: " + "; ".join(parts) + ".")
+        e = rs.get("np")
+        if e and math.isfinite(e["peak_pct"]):
+            if e["peak_pct"] > 0.05:
+                txt += (f" The re-designed controller's nominal performance peak is {e['peak_pct']:.2f}% worse than the "
+                        "original design on this plant: with γ fixed by a bisection of tolerance 0.1, the "
+                        "suboptimal re-synthesis does not exploit the changed actuators.")
+            elif e["peak_pct"] < -0.05:
+                txt += (f" The re-design improves the nominal performance peak by {-e['peak_pct']:.2f}% on "
+                        "this plant.")
+            else:
+                txt += " The nominal performance peak is unchanged by the re-design."
+        doc.p(txt)
     for a in ("rp", "rs_real", "np", "rs_complex"):
         if a in figs:
             doc.figure(figs[a], f"{plots_title(a)} of every controller for the three cases (top) and the change "
@@ -284,13 +344,37 @@ def _effect_section(doc: Doc, data, cmp, figs, c, names, title, what):
                                f"{BAND[0]:g}–{BAND[1]:g} rad/s band shaded.")
         if c == "slow_actuators":
             break  # the overlays carry all three cases: shown once in full, RP again here
-    if c == "slow_actuators":
+    if c == "slow_actuators" or "slow_actuators" not in cmp["cases"]:
         if "wcperf" in figs:
             doc.figure(figs["wcperf"], "wcperf bounds versus the size α of the real perturbation, three cases.")
         for n in names:
             if f"time_{n}" in figs:
                 doc.figure(figs[f"time_{n}"], f"Step responses of {n} for the three cases, with the surface rates "
                                               "and accelerations where the actuator cases differ.", 0.8)
+
+
+def _finite_or(x, default):
+    x = num(x)
+    return x if math.isfinite(x) else default
+
+
+def _span(ws):
+    ws = [num(w) for w in ws if math.isfinite(num(w))]
+    if not ws:
+        return "–"
+    return f"{fw(min(ws))}–{fw(max(ws))}" if min(ws) != max(ws) else fw(ws[0])
+
+
+def _dv(d):
+    return "[" + ", ".join(f"{float(x):+.2g}" for x in d) + "]"
+
+
+def _pc(m, key):
+    return fp((m.get(key) or {}).get("pct"), 1)
+
+
+def _v(m, key, which):
+    return f4((m.get(key) or {}).get(which), 3)
 
 
 def plots_title(a):
@@ -381,27 +465,40 @@ def build(data, cmp, figs, run_info, out):
           f"re-checked. Frequency grid: {pts} log-spaced points from {f4(st.get('wmin'))} to {f4(st.get('wmax'))} "
           f"rad/s, the peak refined between grid points"
           f"{'' if st.get('refine', True) else ' (refinement disabled in this run)'}, plus ω = 0 for every μ test "
-          f"(real μ can peak exactly there). wcperf grid: ω = 0 and {st.get('wcperf_points', '?')} log-spaced "
+          f"(real μ can peak exactly there). Upper bounds at the grid points: BFGS start plus "
+          f"{st.get('grid_steps') or 'all'} SDP step(s) of the Dinkelbach iteration (each a certified bound) for RP and "
+          f"complex RS, the three largest local maxima and the refined peak at full accuracy; real RS at full accuracy "
+          f"at every point; RP and real RS started afresh at every frequency (warm starts from the neighbouring "
+          f"frequency can stall the D,G iteration above the optimum and fake differences between curves). "
+          f"wcperf grid: ω = 0 and {st.get('wcperf_points', '?')} log-spaced "
           f"points from 0.01 to 100 rad/s, α ∈ {{{', '.join(f'{a:g}' for a in st.get('alphas', []))}}}.")
     doc.h(2, "Cases and controllers")
     doc.table("Actuator cases (assignment 3.1–3.3).", ["case", "actuators"],
               [[c, _case_desc(c)] for c in CASE_NAMES if c in data])
     crow = []
+    saved_any = False
     for n in names:
         info = {}
-        for a in MU_ANALYSES:
-            r = _get(data, REF, a, n) or next((_get(data, c, a, n) for c in CASE_NAMES if _get(data, c, a, n)), None)
-            if r:
-                info = r.get("controller_info") or {}
+        for c in [REF] + [c for c in CASE_NAMES if c != REF]:
+            for a in MU_ANALYSES + ("wcperf", "step"):
+                r = _get(data, c, a, n)
+                if r and len(r.get("controller_info") or {}) > len(info):
+                    info = r["controller_info"]
+            if info:
                 break
         desc = {"k_h": "H∞ design on the original olic without the uncertainty channels (guide's recipe)",
                 "k_x": "tradeoff: complex D-K iteration for a reduced aero-uncertainty level",
                 "k_mu": "complex D-K iteration (μ-synthesis)",
                 RESYNTH: "k_h's H∞ design repeated on each case's plant"}.get(n, "")
-        crow.append([n, desc, str(info.get("order", "–")), f4(info.get("gamma")) if "gamma" in info else "–"])
+        saved_any = saved_any or "saved" in info
+        crow.append([n, desc, str(info.get("order", "–")), f4(info.get("gamma")) if "gamma" in info else "–",
+                     str(info.get("saved", "–" if n != RESYNTH else "in the run"))])
+    chead = ["controller", "design", "order", "γ", "stored file saved"]
+    if not saved_any:
+        chead, crow = chead[:-1], [r[:-1] for r in crow]
     doc.table("Controllers (ours, not the guide's files). k_h, k_x and k_mu are designed on the original case and "
               "analysed unchanged on every case; k_h_resynth is re-designed per case.",
-              ["controller", "design", "order", "γ"], crow,
+              chead, crow,
               note=("Not available in this run (not designed yet): " + ", ".join(missing) + ".") if missing else "")
     doc.h(2, "Baseline: the original case")
     case_table(doc, data, REF, names)
@@ -492,14 +589,15 @@ def _summary_points(data, cmp, names):
         (pk, pw), (bd, bw) = ex["peak"], ex["band"]
         if pw and bw:
             pts.append(f"{c} vs original: peaks move by at most {abs(pk):.2f}% ({pw[1]} of {pw[0]}); curves in "
-                       f"{BAND[0]:g}–{BAND[1]:g} rad/s by up to {abs(bd):.1f}% ({bw[1]} of {bw[0]} at {fw(bw[2])} rad/s).")
+                       f"{BAND[0]:g}–{BAND[1]:g} rad/s by up to {abs(bd):.1f}% where they are ≥ {SIGNIFICANT:g} of their peak "
+                       f"({bw[1]} of {bw[0]} at {fw(bw[2])} rad/s).")
     # which case moves the band more, per controller, RP
     for n in names:
         e1 = cmp["cases"].get("no_delay", {}).get(n, {}).get("rp")
         e2 = cmp["cases"].get("slow_actuators", {}).get(n, {}).get("rp")
         if e1 and e2:
-            pts.append(f"{n}: RP μ in the band, largest change {fp(e1['band']['max'], 1)} without delay and "
-                       f"{fp(e2['band']['max'], 1)} with 90% actuators (mean {fp(e1['band']['mean'], 1)} and "
+            pts.append(f"{n}: RP μ in the band, largest change {fp(e1['band']['max_sig'], 1)} without delay and "
+                       f"{fp(e2['band']['max_sig'], 1)} with 90% actuators (mean {fp(e1['band']['mean'], 1)} and "
                        f"{fp(e2['band']['mean'], 1)}).")
     return pts
 
@@ -512,16 +610,17 @@ def _suggestions(data, cmp, names):
         out.append("Evaluate real μ at ω = 0 as well as on the grid: for " + ", ".join(dcs) + " the real "
                    "robust-stability peak is at ω = 0, invisible on a grid starting at 0.01 rad/s.")
     e = cmp["cases"].get("slow_actuators", {})
-    incr = [n for n, per in e.items() if per.get("rp") and per["rp"]["band"]["mean"] > 0]
+    incr = [n for n, per in e.items() if per.get("rp") and per["rp"]["band"]["mean"] > MEAN_TOL]
     if incr:
         out.append("Slower, less damped actuators raise the robust-performance μ in the actuator band for "
-                   + ", ".join(incr) + ": keep the actuator model (ω, ζ) and its uncertainty in the design model, "
+                   + ", ".join(f"{n} (band mean {fp(e[n]['rp']['band']['mean'], 1)})" for n in incr) + ": keep the actuator model (ω, ζ) and its uncertainty in the design model, "
                    "or add an actuator-dynamics uncertainty block to the analysis.")
     e = cmp["cases"].get("no_delay", {})
-    dec = [n for n, per in e.items() if per.get("rp") and per["rp"]["band"]["mean"] < 0]
+    dec = [n for n, per in e.items() if per.get("rp") and per["rp"]["band"]["mean"] < -MEAN_TOL]
     if dec:
         out.append("The delay approximation costs margin in the actuator band for " + ", ".join(dec) +
-                   " (the curves are lower without it): a faster controller sample rate, which shortens the delay, "
+                   " (their RP curves are lower without it, band means " + ", ".join(
+                       f"{fp(e[n]['rp']['band']['mean'], 1)}" for n in dec) + "): a faster controller sample rate, which shortens the delay, "
                    "would recover part of it.")
     rs = cmp.get("resynth", {})
     diffs = [(c, e["np"]["peak_pct"]) for c, e in rs.items() if "np" in e and math.isfinite(e["np"]["peak_pct"])]
@@ -529,6 +628,14 @@ def _suggestions(data, cmp, names):
         out.append("Re-synthesising k_h per case changes its nominal-performance peak by " +
                    ", ".join(f"{fp(p)} ({c})" for c, p in diffs) + " relative to the original-design k_h on the same "
                    "plant: the designs adapt to the actuator changes only slightly at the peak.")
-    out.append("The peaks of all tests lie well below the actuator bandwidths, so peak-only comparisons understate "
-               "the actuator effects; compare curves in the band, surface rates/accelerations and wcperf instead.")
+    o = data.get(REF, {})
+    peaks = [(n, a, num(r["omega"])) for a in MU_ANALYSES for n, r in o.get(a, {}).items()]
+    if peaks:
+        low = [p for p in peaks if p[2] < BAND[0]]
+        inband = [f"{NAMES[a]} of {n} at {fw(w)} rad/s" for n, a, w in peaks if BAND[0] <= w <= BAND[1]]
+        txt = (f"{len(low)} of the {len(peaks)} (controller, test) peaks of the original case lie below "
+               f"{BAND[0]:g} rad/s, where the actuator cases hardly differ")
+        txt += (f"; in the band: {', '.join(inband)}" if inband else "")
+        out.append(txt + ". Peak-only comparisons therefore understate the actuator effects: compare the curves in "
+                   "the band, the surface rates/accelerations and wcperf as well.")
     return out

@@ -68,7 +68,12 @@ def compute(case, name, settings: Settings, wcperf=None) -> dict:
         with np.errstate(all="ignore"):
             r = step_response(K, case, d, t_final=settings.t_final)
             m = step_metrics(r)
-        out[label] = {"metrics": dataclasses.asdict(m),
+        mets = dataclasses.asdict(m)
+        for sig, key in (("theta_ele_dot", "rms_ele_rate"), ("theta_rud_dot", "rms_rud_rate"),
+                         ("theta_ele_ddot", "rms_ele_accel"), ("theta_rud_ddot", "rms_rud_accel")):
+            y = np.asarray(getattr(r, sig), float)
+            mets[key] = float(np.sqrt(np.mean(y ** 2))) if y.size and np.all(np.isfinite(y)) else math.nan
+        out[label] = {"metrics": mets,
                       "series": {"t": np.asarray(r.t, float), **{s: np.asarray(getattr(r, s), float)
                                                                 for s in SIGNALS}}}
     nm, pm = out["nominal"]["metrics"], out["perturbed"]["metrics"]
@@ -130,14 +135,6 @@ def write_case(case, results, out, settings):
     for name in controller_order(results):
         paths.append(plot_controller(case, name, results[name], d / f"time_response_{name}.png"))
     return paths
-
-
-def nan_to(x, default=math.nan):
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return default
-    return x
 
 
 if __name__ == "__main__":

@@ -661,7 +661,8 @@ def dk_iteration(plant: control.StateSpace, blk, nmeas: int, ncon: int, omega, *
                  order_tol: float = 0.02, weight_power: float = 2.0, fit_starts: int = 3,
                  target_floor: float = 0.3,
                  mu_method: str = "lmi", mu_options: dict | None = None, hinf_omega=None,
-                 initial_fits=None, reduce_orders=(), stop_tol: float | None = None,
+                 initial_fits=None, initial_controller: control.StateSpace | None = None,
+                 reduce_orders=(), stop_tol: float | None = None,
                  verbose: bool = True) -> DKResult:
     r"""Complex μ-synthesis by D-K iteration (module docstring).
 
@@ -679,6 +680,8 @@ def dk_iteration(plant: control.StateSpace, blk, nmeas: int, ncon: int, omega, *
     mu_method, mu_options : passed to :func:`mu_upper` in the D-step (``"lmi"`` for real work).
     hinf_omega : grid of the γ acceptance test (default :func:`~mubounds.hinf.default_omega` (400)).
     initial_fits : D fits to start from instead of ``D = I`` (one per block but the last).
+    initial_controller : use this controller as iterate 0 instead of the unscaled H∞ design (continuation
+        from an earlier design, e.g. one for a smaller uncertainty); its record has γ = nan.
     reduce_orders : balanced-truncation orders to try on the best controller (reported in the result).
     stop_tol : stop early when the peak μ improves by less than this (relative) over the best so far.
     verbose : print progress and the per-iteration table (flushed).
@@ -714,10 +717,14 @@ def dk_iteration(plant: control.StateSpace, blk, nmeas: int, ncon: int, omega, *
         else:
             Ps = scaled_plant(plant, s, nmeas, ncon, fits)
             orders_used = tuple(f.order for f in fits)
-        log(f"  iteration {it}: K-step on the {'scaled' if fits else 'unscaled'} plant "
-            f"({Ps.nstates} states)")
-        K, g_syn, g_opt, _ = _k_step(Ps, nmeas, ncon, guess, gamma_tol=gamma_tol, gamma_margin=gamma_margin,
-                                     hinf_omega=hinf_omega, log=log)
+        if it == 0 and initial_controller is not None:
+            log("  iteration 0: the given initial controller")
+            K, g_syn, g_opt = initial_controller, math.nan, math.nan
+        else:
+            log(f"  iteration {it}: K-step on the {'scaled' if fits else 'unscaled'} plant "
+                f"({Ps.nstates} states)")
+            K, g_syn, g_opt, _ = _k_step(Ps, nmeas, ncon, guess, gamma_tol=gamma_tol,
+                                         gamma_margin=gamma_margin, hinf_omega=hinf_omega, log=log)
         K = control.ss(K.A, K.B, K.C, K.D, inputs=list(plant.output_labels[nz:]),
                        outputs=list(plant.input_labels[nw:]), name=f"K_dk{it}")
         log(f"    D-step: mu upper bound over {omega.size} points ...")

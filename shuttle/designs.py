@@ -9,13 +9,34 @@ grid is seen), D-fits of order 0–4 per channel, K-step 1 % above the verified 
 :data:`REDUCE_ORDERS` whose peak complex μ stays within ``reduce_tol`` (1 %) of the full-order one.
 
 ``k_x`` — the documented tradeoff between ``k_h`` (best nominal performance, no robustness) and ``k_mu``
-(best robust performance): the same D-K iteration designed for a *reduced* aero uncertainty level, i.e.
-``olic`` with the 9 uncertainty input channels scaled by ``alpha`` (default :data:`K_X_ALPHA`), so the
-controller robustly handles only ``alpha`` × the modelled uncertainty and spends the rest on nominal
-performance. It is analysed, like every controller, on the *unscaled* ``olic``. Tradeoffs that do not
-work (shared/reference/synthesis-notes.md): an early D-K iterate (worse nominal performance than later
-iterates, so no NP/RP tradeoff), and H∞ with the uncertainty channels simply scaled or a constant D
-(RP 2.3–6.5).
+(designed for robust performance): the same D-K iteration designed for a *reduced* aero uncertainty level,
+i.e. ``olic`` with the 9 uncertainty input channels scaled by ``alpha`` (default :data:`K_X_ALPHA` = 0.15),
+so the controller is designed to be robust against only ``alpha`` × the modelled uncertainty and spends the
+rest on nominal performance. It is analysed, like every controller, on the *unscaled* ``olic``. Tradeoffs
+that do not work (shared/reference/synthesis-notes.md): an early D-K iterate (worse nominal performance
+than later iterates, so no NP/RP tradeoff), and H∞ with the uncertainty channels simply scaled or a
+constant D (RP 2.3–6.5).
+
+Measured on the original case (5 D-K iterations, orders after truncation ~18–22; NP = peak σ̄ of the
+performance channels, RP = mixed μ upper bound, real aero + 6×9 complex block, 200 points 1e-2 … 1e3 rad/s,
+in brackets the bound at 1e-4 rad/s, below the grid):
+
+=========  ======  ==============  =========================
+alpha       NP      RP              complex RS (real RS)
+=========  ======  ==============  =========================
+0 (k_h)    0.380   12.4 (15.0)     3.12 (0.61)
+0.15       0.384   1.076 (1.002)   1.054 (0.852)
+0.25       0.426   1.046 (1.059)   1.010 (0.855)
+0.4        0.505   1.034 (1.053)   0.972 (0.835)
+0.6        0.625   1.025 (1.030)   0.930 (0.824)
+1 (k_mu)   0.785   1.055 (1.054)   0.899 (0.818)
+=========  ======  ==============  =========================
+
+So the *real*-parameter RP is nearly flat in alpha between 0.25 and 1 — complex D-K treats the real aero
+uncertainty as complex, and the design for 0.4–0.6 × the (complex) uncertainty is about as robust against
+the real one as the full design, with far better nominal performance. Only alpha = 0.15 gives a controller
+whose RP is clearly worse than k_mu's (and still ≤ 1.56) with NP between k_h's and k_mu's; it is also the
+only one that, like the guide's k_x, is robustly stable against real but not against complex uncertainty.
 
 :func:`analyse` computes the four figures of merit of a controller on the original (or any) case, on a
 dense grid: nominal performance (peak σ̄ of closed-loop outputs 10–18 × inputs 10–15), robust stability
@@ -61,10 +82,14 @@ ANALYSIS_OMEGA = np.logspace(-2, 3, 200)
 #: Balanced-truncation orders tried on the best D-K iterate.
 REDUCE_ORDERS = (16, 18, 20, 22, 24, 28, 32)
 #: Aero uncertainty level k_x is designed for (fraction of the modelled uncertainty).
-K_X_ALPHA = 0.6
-#: Default D-K settings.
+K_X_ALPHA = 0.15
+#: D-K settings (iterations after the unscaled first design; per-channel D-fit orders; tolerated loss of
+#: the fitted scaled-peak/μ ratio when a channel's fit order is lowered).
 DK_ITERATIONS = 5
 FIT_ORDERS = (0, 1, 2, 3, 4)
+K_MU_ORDER_TOL = 0.02
+K_X_ITERATIONS = 5
+K_X_ORDER_TOL = 0.02
 
 
 @dataclass(frozen=True)
@@ -103,13 +128,13 @@ def _reduce(dk: DKResult, reduce_tol: float):
 
 
 def _design(name: str, case, alpha: float, *, iterations: int, omega, fit_orders, reduce_orders,
-            reduce_tol: float, verbose: bool, description: str) -> Design:
+            reduce_tol: float, verbose: bool, description: str, order_tol: float = 0.02) -> Design:
     case = get_case(case)
     omega = DSTEP_OMEGA if omega is None else np.asarray(omega, float)
     P = uncertainty_scaled_olic(case, alpha)
     t0 = time.perf_counter()
     dk = dk_iteration(P, DK_BLK, NMEAS, NCON, omega, iterations=iterations, fit_orders=fit_orders,
-                      reduce_orders=reduce_orders, verbose=verbose)
+                      order_tol=order_tol, reduce_orders=reduce_orders, verbose=verbose)
     K, red = _reduce(dk, reduce_tol)
     K = control.ss(K.A, K.B, K.C, K.D, inputs=list(MEASUREMENTS), outputs=list(CONTROLS),
                    states=[f"k{i}" for i in range(K.nstates)], name=name)
@@ -133,6 +158,8 @@ def _design(name: str, case, alpha: float, *, iterations: int, omega, fit_orders
         "dstep_omega": {"min": float(omega.min()), "max": float(omega.max()), "points": int(omega.size),
                         "spacing": "log"},
         "fit_orders_candidates": list(fit_orders),
+        "fit_order_tol": order_tol,
+        "dk_iterations": iterations,
         "iterations": [r.as_dict() for r in dk.records],
         "iterations_table": dk.table(),
         "best_iteration": dk.best_iteration,
@@ -153,21 +180,22 @@ def _design(name: str, case, alpha: float, *, iterations: int, omega, fit_orders
 
 
 def design_k_mu(case: "str | ActuatorCase" = "original", *, iterations: int = DK_ITERATIONS, omega=None,
-                fit_orders=FIT_ORDERS, reduce_orders=REDUCE_ORDERS, reduce_tol: float = 0.01,
-                verbose: bool = True) -> Design:
-    """``k_mu``: complex D-K on ``olic(case)`` (module docstring). Takes ~5–10 minutes."""
+                fit_orders=FIT_ORDERS, order_tol: float = K_MU_ORDER_TOL, reduce_orders=REDUCE_ORDERS,
+                reduce_tol: float = 0.01, verbose: bool = True) -> Design:
+    """``k_mu``: complex D-K on ``olic(case)`` (module docstring). Takes ~5–15 minutes."""
     return _design("k_mu", case, 1.0, iterations=iterations, omega=omega, fit_orders=fit_orders,
-                   reduce_orders=reduce_orders, reduce_tol=reduce_tol, verbose=verbose,
+                   order_tol=order_tol, reduce_orders=reduce_orders, reduce_tol=reduce_tol, verbose=verbose,
                    description="mu-synthesis controller k_mu: complex D-K iteration on olic (aero "
                                "uncertainty as complex scalars + 6x9 performance block), balanced truncation")
 
 
 def design_k_x(case: "str | ActuatorCase" = "original", *, alpha: float = K_X_ALPHA,
-               iterations: int = DK_ITERATIONS, omega=None, fit_orders=FIT_ORDERS,
-               reduce_orders=REDUCE_ORDERS, reduce_tol: float = 0.01, verbose: bool = True) -> Design:
+               iterations: int = K_X_ITERATIONS, omega=None, fit_orders=FIT_ORDERS,
+               order_tol: float = K_X_ORDER_TOL, reduce_orders=REDUCE_ORDERS, reduce_tol: float = 0.01,
+               verbose: bool = True) -> Design:
     """``k_x``: the k_h/k_mu tradeoff, complex D-K for ``alpha`` × the aero uncertainty (module docstring)."""
     return _design("k_x", case, alpha, iterations=iterations, omega=omega, fit_orders=fit_orders,
-                   reduce_orders=reduce_orders, reduce_tol=reduce_tol, verbose=verbose,
+                   order_tol=order_tol, reduce_orders=reduce_orders, reduce_tol=reduce_tol, verbose=verbose,
                    description=(f"tradeoff controller k_x: complex D-K iteration designed for {alpha:g} x the "
                                 "aero uncertainty (better nominal, worse robust performance than k_mu)"))
 
