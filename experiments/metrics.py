@@ -32,8 +32,9 @@ def curve(res: dict):
 def band_change(ref: dict, other: dict, band=BAND, significant: float = SIGNIFICANT) -> dict:
     """Relative change of the upper curve, other vs ref, in % over the band: the largest in magnitude
     (signed, with its frequency) over all band points and over the band points where the reference curve
-    is at least ``significant`` × its peak (a change of a curve far below its peak says little), the mean,
-    the largest change in % of the reference peak, and the fraction of band frequencies where other > ref."""
+    is at least ``significant`` × its peak (a change of a curve far below its peak says little); the mean
+    and the fraction of frequencies where other > ref over those significant band points; the largest
+    change in % of the reference peak; the largest rise and fall (significant points)."""
     w0, u0, _ = curve(ref)
     w1, u1, _ = curve(other)
     if w0.shape != w1.shape or not np.allclose(w0, w1):
@@ -51,14 +52,16 @@ def band_change(ref: dict, other: dict, band=BAND, significant: float = SIGNIFIC
     r, w = rel[m], w0[m]
     k = int(np.argmax(np.abs(r)))
     out = dict(nan)
-    out.update(max=float(r[k]), max_abs=float(abs(r[k])), omega=float(w[k]), mean=float(np.mean(r)),
-               higher=float(np.mean(r > 0)), points=int(m.sum()), level=float(u0[m][k] / peak0),
+    ms = m & (u0 >= significant * peak0)
+    sel = rel[ms] if np.any(ms) else r  # mean and sign statistics where the curve is significant
+    out.update(max=float(r[k]), max_abs=float(abs(r[k])), omega=float(w[k]), mean=float(np.mean(sel)),
+               higher=float(np.mean(sel > 0)), points=int(m.sum()), points_sig=int(ms.sum()),
+               level=float(u0[m][k] / peak0),
                max_vs_peak=float(100.0 * np.max(np.abs(u1[m] - u0[m])) / peak0))
     mid = math.sqrt(band[0] * band[1])  # geometric middle of the band
     for tag, sub in (("low", m & (w0 < mid)), ("high", m & (w0 >= mid))):
         out[f"mean_{tag}"] = float(np.mean(rel[sub])) if np.any(sub) else math.nan
     out["mid"] = mid
-    ms = m & (u0 >= significant * peak0)
     if np.any(ms):
         rs, ws = rel[ms], w0[ms]
         j = int(np.argmax(np.abs(rs)))

@@ -133,8 +133,8 @@ def change_rows(cmp, c, names):
     return ["controller", "test", "peak original (ω)", f"peak {c} (ω)", "peak change",
             f"largest change, {BAND[0]:g}–{BAND[1]:g} rad/s, curve ≥ {SIGNIFICANT:g}·peak (ω)",
             "largest change anywhere in the band (ω, level/peak)",
-            "mean change in band", f"largest rise / fall, curve ≥ {SIGNIFICANT:g}·peak (ω)",
-            "largest abs. change in band / peak", "band points higher"], rows
+            f"mean change in band (curve ≥ {SIGNIFICANT:g}·peak)", f"largest rise / fall, curve ≥ {SIGNIFICANT:g}·peak (ω)",
+            "largest abs. change in band / peak", "band points higher (curve ≥ 0.1·peak)"], rows
 
 
 def step_rows(data, names):

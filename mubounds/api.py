@@ -43,11 +43,17 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
     elif method == "perron":
         _, sc, iters = perron_bound(Mn, s)
     else:
-        start = sc_os
+        start, warm_sc = sc_os, None
         if warm is not None:
             w = _rescale(warm, 1.0 / nrm)
             if bound_from_scalings(Mn, w) < b_os:
-                start = w
+                # With real blocks a neighbour's D,G can steer the iteration into a stall well above the
+                # optimum (seen: 45% on a real robust-stability curve); there the neighbour's scalings are
+                # only kept as a certified candidate, and the iteration starts cold.
+                if s.has_real:
+                    warm_sc = w
+                else:
+                    start = w
         opts = dict(lower=lower / nrm, rtol=rtol, max_steps=max_steps, time_limit=time_limit, backend=backend)
         if fast:
             # BFGS on the eigenvalue form gets close to the optimum in milliseconds; the SDP steps polish.
@@ -71,6 +77,9 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
                 best = min((out, pre, again), key=lambda o: o.value)
                 out = LmiOutcome(best.value, best.scalings, out.steps + pre.steps + again.steps, best.status,
                                  out.failure if best is out else None)
+        if warm_sc is not None and bound_from_scalings(Mn, warm_sc) < out.value:
+            out = LmiOutcome(bound_from_scalings(Mn, warm_sc), warm_sc, out.steps, "neighbour's scalings",
+                             out.failure)
         sc, iters, status = out.scalings, out.steps, out.status
         if out.failure:
             fallback = f"LMI solver failed ({out.failure}); returned the best certified scalings found"
