@@ -13,6 +13,7 @@ import numpy as np
 
 from .balancing import osborne_bound, perron_bound
 from .certificate import Scalings, bound_from_scalings, check_upper_certificate, identity_scalings
+from .duality import certify_gap, supports as dual_supports
 from .errors import MuInputError, MuSolverWarning
 from .lmi import LmiOutcome, dinkelbach
 from .smooth import smooth_scalings
@@ -34,10 +35,10 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
     nrm = float(np.linalg.norm(M, 2))
     if nrm == 0.0:
         sc = identity_scalings(s, real_g=s.has_real)
-        return UpperBound(0.0, sc, method, s, M, True, None, 0, "zero matrix")
+        return UpperBound(0.0, sc, method, s, M, True, None, 0, "zero matrix", 0.0)
     Mn = M / nrm  # μ is homogeneous: work at unit σ̄ for solver conditioning
     b_os, sc_os, sweeps = osborne_bound(Mn, s)
-    fallback, status, iters, used = None, "", sweeps, method
+    fallback, status, iters, used, dual_lo = None, "", sweeps, method, None
     if method == "osborne":
         sc = sc_os
     elif method == "perron":
@@ -64,6 +65,14 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
                     start = cand
                 if not use_g:
                     d_only = start
+            if not s.has_real and dual_supports(s):
+                # Complex structures: the BFGS point usually sits at the optimum already; a dual certificate
+                # on its top eigenspace (one tiny SDP) proves it, and the full-size SDPs are skipped.
+                b_fast = bound_from_scalings(Mn, start)
+                cert = certify_gap(Mn, s, start, b_fast, rtol)
+                if cert is not None:
+                    return _finish(M, s, _rescale(start, nrm), "lmi", None, 0, "dual certificate",
+                                   cert.value * nrm, sc_os, nrm)
         out = dinkelbach(Mn, s, start, **opts)
         # BFGS uses one d per block, so with repeated scalar blocks its D is no yardstick for the D optimum.
         repeated = any(b.is_scalar and b.rows > 1 for b in s.blocks)
@@ -75,19 +84,29 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
             if pre.failure is None:
                 again = dinkelbach(Mn, s, pre.scalings, **opts)
                 best = min((out, pre, again), key=lambda o: o.value)
+                gaps = [o.value * (1 - o.gap) for o in (out, pre, again) if o.gap is not None]
                 out = LmiOutcome(best.value, best.scalings, out.steps + pre.steps + again.steps, best.status,
-                                 out.failure if best is out else None)
+                                 out.failure if best is out else None,
+                                 1 - max(gaps) / best.value if gaps else None)
         if warm_sc is not None and bound_from_scalings(Mn, warm_sc) < out.value:
             out = LmiOutcome(bound_from_scalings(Mn, warm_sc), warm_sc, out.steps, "neighbour's scalings",
                              out.failure)
         sc, iters, status = out.scalings, out.steps, out.status
+        if out.gap is not None:
+            dual_lo = out.value * (1.0 - out.gap) * nrm
         if out.failure:
             fallback = f"LMI solver failed ({out.failure}); returned the best certified scalings found"
             if out.steps <= 1:
                 used = "osborne"
-    sc = _rescale(sc, nrm)
+    return _finish(M, s, _rescale(sc, nrm), used, fallback, iters, status, dual_lo, sc_os, nrm)
+
+
+def _finish(M, s, sc, used, fallback, iters, status, dual_lo, sc_os, nrm) -> UpperBound:
+    """The bound recomputed from the scalings and re-checked; Osborne's (then σ̄) if the check fails.
+    ``dual_lo``: a certified lower bound on the LMI optimum (or None), reported as the relative gap."""
     value = bound_from_scalings(M, sc)
-    res = UpperBound(value, sc, used, s, M, True, fallback, iters, status)
+    gap = None if dual_lo is None or value <= 0 else max(0.0, 1.0 - dual_lo / value)
+    res = UpperBound(value, sc, used, s, M, True, fallback, iters, status, gap)
     chk = res.verify()
     if not chk:
         # Should not happen (the value is computed from the scalings); fall back to Osborne's bound,
@@ -98,7 +117,7 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
         res = UpperBound(bound_from_scalings(M, sc_f), sc_f, used, s, M, True,
                          f"certificate re-check failed ({chk.reason}); returned the {used} bound", iters, status)
     if res.fallback:
-        warnings.warn(res.fallback, MuSolverWarning, stacklevel=3)
+        warnings.warn(res.fallback, MuSolverWarning, stacklevel=4)
     return res
 
 

@@ -16,11 +16,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .certificate import Scalings, _sqrt_psd, bound_from_scalings
+from .duality import G_RESIDUAL_MAX, certify_gap, dual_value, supports as dual_supports
 from .lmi_model import lmi_model
 from .sdp import SdpFailure, solve_step
 from .structure import BlockStructure
 
 G_MAX = 10.0
+# Try the small dual SDP after a step only when the step's own multiplier is already this close.
+POLISH_GAP = 0.05
 # Trust-region box c (c⁻¹ ≤ d̃ ≤ c for each step's scalings, relative to the current ones).
 BOX_START, BOX_MIN, BOX_MAX = 4.0, 1.2, 10.0
 # Statuses after which a step that does not improve β means β is optimal (to the solver's accuracy).
@@ -34,6 +37,7 @@ class LmiOutcome:
     steps: int
     status: str
     failure: str | None  # None when the iteration converged without solver trouble
+    gap: float | None = None  # certified distance to the LMI optimum (relative), from the SDP's multiplier
 
 
 def _inv_psd(T: np.ndarray) -> np.ndarray:
@@ -83,8 +87,9 @@ def dinkelbach(M: np.ndarray, s: BlockStructure, start: Scalings, *, use_g: bool
         best_sc = Scalings(best_sc.pz, best_sc.pw, np.zeros((s.p, s.m), complex))
     best = bound_from_scalings(M, best_sc)
     t0 = time.perf_counter()
-    steps, status, failure = 0, "start", None
+    steps, status, failure, gap = 0, "start", None, None
     box = BOX_START
+    certify = dual_supports(s) and (use_g or not s.has_real)
     while steps < max_steps and best > 0 and np.isfinite(best):
         if best <= lower * (1 + rtol):
             status = "met lower bound"
@@ -134,6 +139,22 @@ def dinkelbach(M: np.ndarray, s: BlockStructure, start: Scalings, *, use_g: bool
             failure = "; ".join(errors)
             status = "solver trouble: " + "; ".join(errors)
             break
+        if certify and res.dual is not None:
+            # The step's multiplier W (mapped back to M's coordinates) is a dual certificate: no D,G gives
+            # a bound below β_dual(W). Once it meets the new β, the confirming SDP is not needed.
+            W = Twi @ res.dual @ Twi
+            db = dual_value(M, s, W)
+            if db is not None and db.g_residual <= G_RESIDUAL_MAX and db.value < best * (1.0 - rtol):
+                # The multiplier belongs to the step at the old β; re-balanced on its own top eigenvectors
+                # (plus the new point's), one tiny SDP often certifies the new β already.
+                if db.value > best * (1.0 - POLISH_GAP):
+                    db = certify_gap(M, s, best_sc, best, rtol, ranks=(5, 8), guess=W) or db
+            if db is not None and db.g_residual <= G_RESIDUAL_MAX:
+                g_now = max(0.0, 1.0 - db.value / best)
+                gap = g_now if gap is None else min(gap, g_now)
+                if db.value >= best * (1.0 - rtol):
+                    status = "converged (dual certificate)"
+                    break
         if res.lam > -rtol or not improved and box <= BOX_MIN:
             if not status.startswith("stalled"):
                 status = "converged"
@@ -145,4 +166,4 @@ def dinkelbach(M: np.ndarray, s: BlockStructure, start: Scalings, *, use_g: bool
             box = max(BOX_MIN, box ** 0.5)
         elif ratio > 0.5:
             box = min(BOX_MAX, box * box)
-    return LmiOutcome(best, best_sc, steps, status, failure)
+    return LmiOutcome(best, best_sc, steps, status, failure, gap)

@@ -19,6 +19,9 @@ class UpperBound:
     by an eigenvalue test, never copied from a solver. ``method`` names what produced the scalings
     (``"lmi"``, ``"osborne"``, ``"perron"``), ``fallback`` says why a weaker method's bound was returned
     (``None`` when the requested method succeeded), ``iterations`` counts SDP solves (or balancing sweeps).
+    ``gap``, when not ``None``, is certified: ``value·(1 − gap)`` is a lower bound on the best bound any D,G
+    scalings give (a dual certificate, :mod:`mubounds.duality`), so the bound is within ``gap`` of the LMI
+    optimum.
     """
 
     value: float
@@ -30,6 +33,7 @@ class UpperBound:
     fallback: str | None = None
     iterations: int = 0
     solver_status: str = ""
+    gap: float | None = None
 
     def verify(self, tol: float = 1e-7) -> CertificateCheck:
         """Re-check the certificate from the scalings alone (structure, ``P_w ≻ 0``, LMI eigenvalue test)."""

@@ -41,6 +41,19 @@ class StepResult:
     x: np.ndarray
     lam: float
     status: str
+    dual: np.ndarray | None = None  # the LMI's multiplier (m×m Hermitian, step coordinates), when known
+
+
+def _hermitian_from_svec(z: np.ndarray, m2: int) -> np.ndarray:
+    """The complex m×m Hermitian matrix behind a real 2m×2m symmetric one given by its svec."""
+    from .lmi_model import svec_indices
+
+    i, j, w = svec_indices(m2)
+    R = np.zeros((m2, m2))
+    R[i, j] = z / w
+    R[j, i] = z / w
+    m = m2 // 2
+    return 0.5 * (R[:m, :m] + R[m:, m:]) + 0.5j * (R[m:, :m] - R[:m, m:])
 
 
 def _reraise_control_flow(exc: BaseException) -> None:
@@ -125,6 +138,10 @@ def _clarabel_settings(tol: float):
     # ended every first step with NumericalError.
     st.equilibrate_enable = False
     st.max_iter = 200
+    # The LMI's PSD cone puts a dense svec-sized block into the KKT system; faer's supernodal LDL factors it
+    # with dense kernels, 2.2x faster per step than the default QDLDL on the shuttle's 30x30 real LMI.
+    if hasattr(st, "direct_solve_method"):
+        st.direct_solve_method = "faer"
     if hasattr(st, "max_threads"):
         st.max_threads = 1  # parallelism comes from processes over frequency points
     return st
@@ -144,7 +161,10 @@ def solve_step_clarabel(model: LmiModel, Fsym: np.ndarray, gmax: float, box: flo
     x = np.asarray(sol.x, float)
     if x.size != model.n + 1 or not np.all(np.isfinite(x)):
         raise SdpFailure(f"Clarabel returned no usable point (status {status})")
-    return StepResult(x[:-1], float(x[-1]), status)
+    m2 = Fsym.shape[-1]
+    zl = np.asarray(sol.z, float)[-(m2 * (m2 + 1) // 2):]  # the LMI cone is the last one
+    dual = _hermitian_from_svec(zl, m2) if np.all(np.isfinite(zl)) else None
+    return StepResult(x[:-1], float(x[-1]), status, dual)
 
 
 class _CvxpyStep:

@@ -23,7 +23,6 @@ into :class:`~mubounds.certificate.Scalings` and its bound recomputed exactly.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize
 
 from .certificate import Scalings, scalings_from_blocks
 from .structure import BlockStructure
@@ -109,6 +108,60 @@ class _Eig:
         return z
 
 
+def bfgs(fg, z0: np.ndarray, maxiter: int = 100, ftol: float = 1e-10) -> np.ndarray:
+    r"""BFGS with a weak Wolfe line search (Armijo ``c₁ = 10⁻⁴``, curvature ``c₂ = 0.9``, bracketing by
+    bisection and doubling), as Lewis and Overton use it on nonsmooth eigenvalue functions: it converges
+    on the kinks where ``λ_max`` is multiple, where a strong Wolfe search stalls. Stops after ``maxiter``
+    iterations, when a step lowers ``f`` by less than ``ftol·|f|`` twice in a row, or when the line search
+    cannot find a Wolfe point (the kink is resolved to rounding). Written out here because scipy's
+    ``minimize`` costs more in overhead than the 15×15 eigenvalue problems it would drive.
+    """
+    z = np.asarray(z0, float).copy()
+    f, g = fg(z)
+    n = z.size
+    Hi = np.eye(n)
+    small = 0
+    for it in range(maxiter):
+        p = -Hi @ g
+        gp = float(g @ p)
+        if not gp < 0.0:
+            Hi = np.eye(n)
+            p, gp = -g, -float(g @ g)
+        if gp > -1e-300:
+            break
+        lo, hi, a = 0.0, np.inf, 1.0
+        if it == 0:
+            a = min(1.0, 1.0 / max(float(np.max(np.abs(g))), 1e-300))
+        for _ in range(40):
+            fn, gn = fg(z + a * p)
+            if not fn <= f + 1e-4 * a * gp:
+                hi = a
+            elif float(gn @ p) < 0.9 * gp:
+                lo = a
+            else:
+                break
+            a = 0.5 * (lo + hi) if np.isfinite(hi) else 2.0 * a
+        else:
+            if lo > 0.0:  # Armijo holds at lo: take it, then stop (nothing better along p to rounding)
+                fn, gn = fg(z + lo * p)
+                if fn < f:
+                    z = z + lo * p
+            break
+        sv, yv = a * p, gn - g
+        small = small + 1 if f - fn <= ftol * abs(f) else 0
+        z, f, g = z + sv, fn, gn
+        if small >= 2:
+            break
+        sy = float(sv @ yv)
+        if sy > 1e-300:
+            if it == 0:
+                Hi = np.eye(n) * (sy / float(yv @ yv))
+            rho = 1.0 / sy
+            Hy = Hi @ yv
+            Hi = Hi - rho * (np.outer(sv, Hy) + np.outer(Hy, sv)) + (rho * rho * float(yv @ Hy) + rho) * np.outer(sv, sv)
+    return z
+
+
 def smooth_scalings(M: np.ndarray, s: BlockStructure, start: Scalings | None = None, *, use_g: bool = True,
                     maxiter: int = 100) -> Scalings:
     """BFGS minimiser of ``β²(x, g̃)`` from ``start`` (diagonal parts taken); returns structured scalings."""
@@ -118,9 +171,8 @@ def smooth_scalings(M: np.ndarray, s: BlockStructure, start: Scalings | None = N
         return prob.scalings(z0)
     try:
         with np.errstate(all="ignore"):  # the line search may probe wild steps; we clip and re-check
-            res = minimize(prob.value_grad, z0, jac=True, method="BFGS",
-                           options=dict(maxiter=maxiter, gtol=1e-10, norm=np.inf))
-        z = res.x if np.all(np.isfinite(res.x)) else z0
+            z = bfgs(prob.value_grad, z0, maxiter=maxiter)
+        z = z if np.all(np.isfinite(z)) else z0
     except (np.linalg.LinAlgError, ValueError, FloatingPointError):
         z = z0
     # keep the d's within a sane range (the SDP polish works in coordinates relative to them)

@@ -97,7 +97,8 @@ def test_sweep_survives_a_bad_point(monkeypatch):
     G = control.ss(np.diag([-1.0, -2.0]), np.eye(2), [[1.0, 0.5], [0.2, 1.0]], np.zeros((2, 2)))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MuSolverWarning)
-        res = mu_sweep(G, [[1, 1]] * 2, np.logspace(-1, 1, 5), executor="serial", refine=False, polish=0)
+        # a mixed structure: complex ones are usually certified by the dual without any full SDP
+        res = mu_sweep(G, [[-1, 0], [1, 1]], np.logspace(-1, 1, 5), executor="serial", refine=False, polish=0)
     assert 0 in res.fallback_points and res.verify()
 
 

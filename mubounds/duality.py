@@ -1,0 +1,197 @@
+r"""A lower bound on the LMI optimum itself: the dual certificate that says how far a bound is from the best
+the D,G scalings can give.
+
+For a structure with one scaling ``d_i`` per block (full blocks and size-one scalars), let ``W ⪰ 0``
+(m×m, ``tr W > 0``) with, for every real scalar block ``k``,
+
+.. math::  c_k(W) = \langle j(M^H E_k - E_k^H M), W\rangle = 0 ,
+
+``E_k`` the unit matrix at that block's ``(z_k, w_k)`` place. For any scalings of the LMI at ``β``,
+``0 ≥ ⟨Mᴴ P_z M + j(Mᴴ G − Gᴴ M) − β² P_w, W⟩ = Σ_i d_i² (z_i(W) − β² w_i(W))`` with
+``z_i = tr (M W Mᴴ)_{z_i z_i}`` and ``w_i = tr W_{w_i w_i}``; so no ``β`` below
+
+.. math::  \beta_{\rm dual}(W) = \min_{i:\ w_i(W) > 0} \sqrt{z_i(W) / w_i(W)}
+
+is certified by any D,G: ``β_dual ≤ inf_{P,G} β ≤`` every LMI bound. At an optimum whose top generalised
+eigenvalue has multiplicity ``r``, the optimal ``W`` lives on that eigenspace (complementary slackness), so a
+``W = V Y Vᴴ`` over the top ``k ≥ r`` eigenvectors ``V`` at the current scalings, with the ``k×k``
+``Y ⪰ 0`` found by one tiny SDP (Clarabel), certifies the current bound to within ``rtol`` in milliseconds
+— no full-size SDP needed. The value is recomputed from ``W`` in numpy; the equalities ``c_k = 0`` hold to
+the SDP's accuracy, which is reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.sparse as sp
+
+from .certificate import Scalings
+from .lmi_model import hermitian_basis, svec
+from .structure import BlockStructure
+
+# Largest relative G-orthogonality residual accepted: about the SDP's feasibility tolerance. A larger one
+# means the multiplier of some g_k is not zero, and β_dual would not bound the D,G optimum.
+G_RESIDUAL_MAX = 1e-7
+
+
+@dataclass(frozen=True)
+class DualBound:
+    r"""``value ≤`` the LMI optimum ``inf_{P,G} β(P, G)``, certified by ``W`` (m×m, ``W ⪰ 0``, ``tr W = 1``)."""
+
+    value: float
+    W: np.ndarray
+    rank: int  # dimension of the eigenspace W was sought on
+    g_residual: float  # max_k |c_k(W)| / (2 (z_k w_k)^{1/2}): 0 when W is exactly G-orthogonal
+
+
+def supports(s: BlockStructure) -> bool:
+    """True when every block has a single scaling (no repeated scalar blocks): the case handled here."""
+    return all(not (b.is_scalar and b.rows > 1) for b in s.blocks)
+
+
+@lru_cache(maxsize=16)
+def _basis(k: int):
+    """Hermitian basis (k², k, k), the PSD map ``y ↦ svec([[Re Y, −Im Y], [Im Y, Re Y]])`` and trace row."""
+    B = np.array(hermitian_basis(k))
+    emb = np.block([[B.real, -B.imag], [B.imag, B.real]])
+    return B, svec(emb).T.copy(), np.einsum("jaa->j", B).real
+
+
+def _functionals(A: np.ndarray, V: np.ndarray, s: BlockStructure, real: list[int], B: np.ndarray):
+    """Coefficients of ``z_i``, ``w_i`` and ``c_k`` as linear functions of ``y`` (``Y = Σ y_j B_j``)."""
+    AV = A @ V
+    Zs = np.array([AV[s.z_slice(i)].conj().T @ AV[s.z_slice(i)] for i in range(len(s))])
+    Ws = np.array([V[s.w_slice(i)].conj().T @ V[s.w_slice(i)] for i in range(len(s))])
+    Cs = []
+    for i in real:
+        z, w = s.z_slice(i).start, s.w_slice(i).start
+        va, vw = AV[z].conj(), V[w]  # Vᴴ Aᴴ e_z and e_wᵀ V
+        Cs.append(1j * (np.outer(va, vw) - np.outer(vw.conj(), va.conj())))
+    coef = lambda X: np.einsum("iab,jba->ij", X, B).real  # noqa: E731  tr(X_i B_j)
+    C = np.array(Cs) if Cs else np.zeros((0,) + B.shape[1:])
+    return coef(Zs), coef(Ws), coef(C)
+
+
+def dual_bound(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, k: int,
+               rtol: float = 1e-6, guess: np.ndarray | None = None) -> DualBound | None:
+    r"""Seek ``W`` on the top-``k`` eigenspace of the whitened pencil at ``sc`` that certifies
+    ``β_dual ≥ β(1 − rtol)`` (one SDP: ``max s`` s.t. ``z_i − t w_i ≥ s``, ``c_k = 0``, ``tr Y = 1``,
+    ``Y ⪰ 0``, ``t = (1 − rtol)²`` at unit β). Returns the certificate with its exact ``β_dual`` (which may
+    fall short of the target), or ``None`` when the SDP gives no usable ``Y``. With ``guess`` (a dual
+    matrix in M's coordinates, e.g. the last step SDP's multiplier) the subspace also holds its top-``k``
+    eigenvectors: near a non-attained optimum (a d_i → 0) the dual lives off the top eigenspace."""
+    import clarabel
+
+    if not supports(s) or not np.isfinite(beta) or beta <= 0:
+        return None
+    dz = np.sqrt(np.real(np.diag(sc.pz)))
+    dw = np.sqrt(np.real(np.diag(sc.pw)))
+    A = (dz[:, None] * M / dw[None, :]) / beta  # unit bound: the SDP's tolerances are then relative
+    H = A.conj().T @ A
+    # The target is the D,G optimum whenever the structure has real blocks: W must be G-orthogonal then,
+    # whether or not these scalings use G.
+    real = [i for i, b in enumerate(s.blocks) if b.is_real]
+    if sc.g is not None and real:
+        Gh = sc.g / dz[:, None] / dw[None, :] / beta
+        X = A.conj().T @ Gh
+        H = H + 1j * (X - X.conj().T)
+    k = int(min(max(k, 1), s.m))
+    lam, V = np.linalg.eigh(0.5 * (H + H.conj().T))
+    V = V[:, ::-1][:, :k]
+    if guess is not None:
+        gw, GV = np.linalg.eigh(dw[:, None] * guess * dw[None, :])  # the guess in whitened coordinates
+        Q, _ = np.linalg.qr(np.hstack([GV[:, ::-1][:, :k], V]))
+        V = Q[:, : min(2 * k, s.m)]
+        k = V.shape[1]
+    B, psd_map, tr_row = _basis(k)
+    cz, cw, cc = _functionals(A, V, s, real, B)
+    nb, n = len(B), len(s)
+    t = (1.0 - rtol) ** 2
+    nv = nb + 1
+    A_eq = np.zeros((1 + len(cc), nv))
+    A_eq[0, :nb] = tr_row
+    A_eq[1:, :nb] = cc
+    b_eq = np.zeros(1 + len(cc))
+    b_eq[0] = 1.0
+    A_in = np.zeros((n, nv))
+    A_in[:, :nb] = -(cz - t * cw)
+    A_in[:, nb] = 1.0
+    A_psd = np.zeros((psd_map.shape[0], nv))
+    A_psd[:, :nb] = -psd_map
+    q = np.zeros(nv)
+    q[nb] = -1.0
+    st = clarabel.DefaultSettings()
+    st.verbose = False
+    st.presolve_enable = False
+    st.chordal_decomposition_enable = False
+    st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-10
+    if hasattr(st, "max_threads"):
+        st.max_threads = 1
+    try:
+        sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, sp.csc_matrix(np.vstack([A_eq, A_in, A_psd])),
+                                     np.concatenate([b_eq, np.zeros(n + psd_map.shape[0])]),
+                                     [clarabel.ZeroConeT(len(b_eq)), clarabel.NonnegativeConeT(n),
+                                      clarabel.PSDTriangleConeT(2 * k)], st).solve()
+    except BaseException as exc:  # noqa: BLE001 - Clarabel's Rust panic is a BaseException
+        if isinstance(exc, (KeyboardInterrupt, SystemExit, GeneratorExit)):
+            raise
+        return None
+    y = np.asarray(sol.x, float)[:nb]
+    if y.size != nb or not np.all(np.isfinite(y)):
+        return None
+    Y = np.einsum("j,jab->ab", y, B)
+    ev, U = np.linalg.eigh(0.5 * (Y + Y.conj().T))
+    Y = (U * np.clip(ev, 0.0, None)) @ U.conj().T
+    trY = float(np.real(np.trace(Y)))
+    if trY <= 0:
+        return None
+    Y /= trY
+    # W in M's coordinates (P_w = D_w²): W = D_w⁻¹ V Y Vᴴ D_w⁻¹; its value is recomputed from M alone.
+    Wm = (V @ Y @ V.conj().T) / dw[:, None] / dw[None, :]
+    return dual_value(M, s, Wm, rank=k)
+
+
+def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None = None) -> DualBound | None:
+    r"""``β_dual(W) = min_{i: w_i > 0} (z_i(W)/w_i(W))^{1/2}`` computed from ``M`` and any Hermitian
+    ``W ⪰ 0`` (projected onto the PSD cone and normalised to ``tr W = 1`` first). The G-orthogonality
+    residual is reported scale-free, as ``max_k |c_k(W)| / (2 (z_k w_k)^{1/2})`` (≤ 1 by Cauchy–Schwarz)."""
+    if not supports(s):
+        return None
+    ev, U = np.linalg.eigh(0.5 * (W + W.conj().T))
+    W = (U * np.clip(ev, 0.0, None)) @ U.conj().T
+    tr = float(np.real(np.trace(W)))
+    if not np.isfinite(tr) or tr <= 0:
+        return None
+    W = W / tr
+    Z = M @ W @ M.conj().T
+    z = np.array([np.real(np.trace(Z[s.z_slice(i), s.z_slice(i)])) for i in range(len(s))])
+    w = np.array([np.real(np.trace(W[s.w_slice(i), s.w_slice(i)])) for i in range(len(s))])
+    res = 0.0
+    for i, b in enumerate(s.blocks):
+        if b.is_real:
+            zi, wi = s.z_slice(i).start, s.w_slice(i).start
+            # ⟨j(Mᴴ E − Eᴴ M), W⟩ = −2 Im((M W)_{z,w}) for E the unit matrix at (z, w)
+            c = -2.0 * float(np.imag(M[zi] @ W[:, wi]))
+            res = max(res, abs(c) / max(2.0 * np.sqrt(max(z[i] * w[i], 0.0)), 1e-300))
+    act = w > 1e-14 * float(np.max(w))
+    ratio = float(np.min(z[act] / w[act]))
+    return DualBound(float(np.sqrt(max(ratio, 0.0))), W, W.shape[0] if rank is None else rank, res)
+
+
+def certify_gap(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, rtol: float,
+                ranks=(4, 8), guess: np.ndarray | None = None) -> DualBound | None:
+    """The first certificate (over the eigenspace dimensions ``ranks``) that shows
+    ``β_dual ≥ β(1 − rtol)``, or ``None``: the bound ``β`` is then within ``rtol`` of the LMI optimum."""
+    tried = set()
+    for k in ranks:
+        k = min(k, s.m)
+        if k in tried:
+            continue
+        tried.add(k)
+        db = dual_bound(M, s, sc, beta, k, 0.5 * rtol, guess)  # aim inside the tolerance: Y is rounded after
+        if db is not None and db.g_residual <= G_RESIDUAL_MAX and db.value >= beta * (1.0 - rtol):
+            return db
+    return None

@@ -1,0 +1,84 @@
+"""Dual certificates of the LMI optimum (weak duality, gaps), and the BFGS behind the fast path."""
+
+import numpy as np
+import pytest
+
+from mubounds import as_structure, mu_upper
+from mubounds.duality import dual_value, supports
+from mubounds.smooth import bfgs
+
+from conftest import crandn
+
+
+def _random_psd(rng, m, rank):
+    X = crandn(rng, m, rank)
+    return X @ X.conj().T
+
+
+def test_any_psd_matrix_bounds_the_complex_optimum_from_below(rng):
+    """Weak duality: for complex blocks every W ⪰ 0 gives β_dual(W) ≤ inf_D σ̄(DMD⁻¹)."""
+    for blk in ([[1, 1]] * 5, [[2, 1], [1, 2], [1, 1]]):
+        s = as_structure(blk)
+        M = crandn(rng, s.p, s.m)
+        ref = mu_upper(M, blk, fast=False, rtol=1e-9).value
+        for rank in (1, 2, s.m):
+            for _ in range(10):
+                db = dual_value(M, s, _random_psd(rng, s.m, rank))
+                assert db.g_residual == 0.0
+                assert db.value <= ref * (1 + 1e-9)
+
+
+def test_fast_path_reports_a_certified_gap_for_complex_scalars(rng):
+    blk = [[1, 1]] * 9
+    for _ in range(8):
+        M = crandn(rng, 9, 9)
+        fast = mu_upper(M, blk)
+        ref = mu_upper(M, blk, fast=False, rtol=1e-9)
+        assert fast.verify()
+        assert fast.gap is not None and 0.0 <= fast.gap <= 1e-6
+        # the dual value lies below the reference optimum, the bound above it
+        assert fast.value * (1 - fast.gap) <= ref.value * (1 + 1e-9)
+        assert fast.value <= ref.value * (1 + 1e-6)
+
+
+def test_mixed_gap_is_below_every_bound(rng):
+    blk = [[-1, 0], [-1, 0], [1, 1], [2, 1]]
+    s = as_structure(blk)
+    seen = 0
+    for _ in range(8):
+        M = crandn(rng, s.p, s.m)
+        r = mu_upper(M, blk)
+        if r.gap is None:
+            continue
+        seen += 1
+        ref = mu_upper(M, blk, fast=False, rtol=1e-9).value
+        assert r.value * (1 - r.gap) <= ref * (1 + 1e-7)
+        assert r.value <= ref * (1 + 1e-6) or r.gap > 1e-6
+    assert seen > 0
+
+
+def test_g_orthogonality_residual_is_measured(rng):
+    s = as_structure([[-1, 0], [1, 1]])
+    M = crandn(rng, 2, 2)
+    db = dual_value(M, s, _random_psd(rng, 2, 2))
+    assert 0.0 < db.g_residual <= 1.0 + 1e-12  # Cauchy–Schwarz bound
+    # W with Im((MW)_{z,w}) = 0 for the real block is G-orthogonal: W = e₂e₂ᴴ has (MW)_{0,0} = 0
+    W = np.diag([0.0, 1.0]).astype(complex)
+    assert dual_value(M, s, W).g_residual == pytest.approx(0.0, abs=1e-15)
+
+
+def test_repeated_scalars_are_not_supported_by_the_dual():
+    assert not supports(as_structure([[2, 0], [1, 1]]))
+    assert supports(as_structure([[-1, 0], [1, 1], [2, 3]]))
+
+
+def test_bfgs_minimises_a_convex_quadratic_and_a_kink(rng):
+    Q = np.array([[3.0, 1.0], [1.0, 2.0]])
+    b = np.array([1.0, -1.0])
+    z = bfgs(lambda x: (0.5 * x @ Q @ x - b @ x, Q @ x - b), np.zeros(2))
+    assert np.allclose(z, np.linalg.solve(Q, b), atol=1e-6)
+    # 1 + |x| + 2|y − 1|: nonsmooth at its minimiser (0, 1)
+    def f(x):
+        return 1 + abs(x[0]) + 2 * abs(x[1] - 1), np.array([np.sign(x[0]), 2 * np.sign(x[1] - 1)])
+    z = bfgs(f, np.array([2.0, -3.0]), maxiter=200)
+    assert f(z)[0] == pytest.approx(1.0, abs=1e-4)
