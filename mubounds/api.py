@@ -139,8 +139,12 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "clarabel", rtol: fl
     ``M`` is p×m or an (nw, p, m) stack; ``blk`` μ-Tools rows such as ``[[-1, 0]] * 9 + [[6, 9]]``.
     ``lower`` (a float or an array per point) lets the iteration stop once it meets a known lower bound.
     ``start``: scalings to start the first point from (e.g. a previous, coarser solve).
-    ``fast`` (default) starts the SDP steps from a BFGS minimiser of the eigenvalue form
-    (:mod:`mubounds.smooth`); ``fast=False`` is the plain reference iteration from the Osborne scalings.
+    ``fast`` (default) starts from a BFGS minimiser of the eigenvalue form (:mod:`mubounds.smooth`); for
+    structures with one scaling per block a dual certificate (:mod:`mubounds.duality`: ``W ⪰ 0`` with
+    ``β_dual(W) ≤ inf_{P,G} β``, one tiny SDP on the top eigenspace, or the step SDP's own multiplier)
+    decides when the bound is within ``rtol`` of the LMI optimum, so complex structures usually need no
+    full-size SDP and Dinkelbach needs no confirming one; ``result.gap`` reports the certified distance.
+    ``fast=False`` is the plain reference iteration from the Osborne scalings.
     Returns an :class:`UpperBound` (``value``, ``scalings``, ``verify()``) or, for a stack, a
     :class:`BoundStack` of them whose ``value`` is an array.
     """
