@@ -30,6 +30,7 @@ import scipy.sparse as sp
 
 from .certificate import Scalings
 from .lmi_model import hermitian_basis, svec
+from .sdp import _clarabel_settings, _reraise_control_flow
 from .structure import BlockStructure
 
 # Largest relative G-orthogonality residual accepted: about the SDP's feasibility tolerance. A larger one
@@ -123,21 +124,13 @@ def dual_bound(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, k: i
     A_psd[:, :nb] = -psd_map
     q = np.zeros(nv)
     q[nb] = -1.0
-    st = clarabel.DefaultSettings()
-    st.verbose = False
-    st.presolve_enable = False
-    st.chordal_decomposition_enable = False
-    st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-10
-    if hasattr(st, "max_threads"):
-        st.max_threads = 1
     try:
         sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, sp.csc_matrix(np.vstack([A_eq, A_in, A_psd])),
                                      np.concatenate([b_eq, np.zeros(n + psd_map.shape[0])]),
                                      [clarabel.ZeroConeT(len(b_eq)), clarabel.NonnegativeConeT(n),
-                                      clarabel.PSDTriangleConeT(2 * k)], st).solve()
+                                      clarabel.PSDTriangleConeT(2 * k)], _clarabel_settings(1e-10)).solve()
     except BaseException as exc:  # noqa: BLE001 - Clarabel's Rust panic is a BaseException
-        if isinstance(exc, (KeyboardInterrupt, SystemExit, GeneratorExit)):
-            raise
+        _reraise_control_flow(exc)
         return None
     y = np.asarray(sol.x, float)[:nb]
     if y.size != nb or not np.all(np.isfinite(y)):
