@@ -61,6 +61,12 @@ def _basis(k: int):
     return B, svec(emb).T.copy(), np.einsum("jaa->j", B).real
 
 
+def _psd_part(X: np.ndarray) -> np.ndarray:
+    """The nearest positive semidefinite matrix to the Hermitian part of ``X`` (negative eigenvalues → 0)."""
+    ev, U = np.linalg.eigh(0.5 * (X + X.conj().T))
+    return (U * np.clip(ev, 0.0, None)) @ U.conj().T
+
+
 def _functionals(A: np.ndarray, V: np.ndarray, s: BlockStructure, real: list[int], B: np.ndarray):
     """Coefficients of ``z_i``, ``w_i`` and ``c_k`` as linear functions of ``y`` (``Y = Σ y_j B_j``)."""
     AV = A @ V
@@ -100,10 +106,9 @@ def dual_bound(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, k: i
         X = A.conj().T @ Gh
         H = H + 1j * (X - X.conj().T)
     k = int(min(max(k, 1), s.m))
-    lam, V = np.linalg.eigh(0.5 * (H + H.conj().T))
-    V = V[:, ::-1][:, :k]
+    V = np.linalg.eigh(0.5 * (H + H.conj().T))[1][:, ::-1][:, :k]
     if guess is not None:
-        gw, GV = np.linalg.eigh(dw[:, None] * guess * dw[None, :])  # the guess in whitened coordinates
+        GV = np.linalg.eigh(dw[:, None] * guess * dw[None, :])[1]  # the guess in whitened coordinates
         Q, _ = np.linalg.qr(np.hstack([GV[:, ::-1][:, :k], V]))
         V = Q[:, : min(2 * k, s.m)]
         k = V.shape[1]
@@ -135,13 +140,7 @@ def dual_bound(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, k: i
     y = np.asarray(sol.x, float)[:nb]
     if y.size != nb or not np.all(np.isfinite(y)):
         return None
-    Y = np.einsum("j,jab->ab", y, B)
-    ev, U = np.linalg.eigh(0.5 * (Y + Y.conj().T))
-    Y = (U * np.clip(ev, 0.0, None)) @ U.conj().T
-    trY = float(np.real(np.trace(Y)))
-    if trY <= 0:
-        return None
-    Y /= trY
+    Y = _psd_part(np.einsum("j,jab->ab", y, B))  # the solver's Y may be indefinite by its tolerance
     # W in M's coordinates (P_w = D_w²): W = D_w⁻¹ V Y Vᴴ D_w⁻¹; its value is recomputed from M alone.
     Wm = (V @ Y @ V.conj().T) / dw[:, None] / dw[None, :]
     return dual_value(M, s, Wm, rank=k)
@@ -153,8 +152,7 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
     residual is reported scale-free, as ``max_k |c_k(W)| / (2 (z_k w_k)^{1/2})`` (≤ 1 by Cauchy–Schwarz)."""
     if not supports(s):
         return None
-    ev, U = np.linalg.eigh(0.5 * (W + W.conj().T))
-    W = (U * np.clip(ev, 0.0, None)) @ U.conj().T
+    W = _psd_part(W)
     tr = float(np.real(np.trace(W)))
     if not np.isfinite(tr) or tr <= 0:
         return None
