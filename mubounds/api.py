@@ -88,12 +88,13 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
                 out = LmiOutcome(best.value, best.scalings, out.steps + pre.steps + again.steps, best.status,
                                  out.failure if best is out else None,
                                  1 - max(gaps) / best.value if gaps else None)
+        if out.gap is not None:
+            # a lower bound on the LMI optimum: it stays valid whichever scalings are returned
+            dual_lo = out.value * (1.0 - out.gap) * nrm
         if warm_sc is not None and bound_from_scalings(Mn, warm_sc) < out.value:
             out = LmiOutcome(bound_from_scalings(Mn, warm_sc), warm_sc, out.steps, "neighbour's scalings",
                              out.failure)
         sc, iters, status = out.scalings, out.steps, out.status
-        if out.gap is not None:
-            dual_lo = out.value * (1.0 - out.gap) * nrm
         if out.failure:
             fallback = f"LMI solver failed ({out.failure}); returned the best certified scalings found"
             if out.steps <= 1:
