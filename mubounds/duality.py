@@ -173,7 +173,7 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
 
 
 def certify_gap(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, rtol: float,
-                ranks=(4, 8), guess: np.ndarray | None = None) -> DualBound | None:
+                ranks=(4, 8, 12, 16), guess: np.ndarray | None = None) -> DualBound | None:
     """The first certificate (over the eigenspace dimensions ``ranks``) that shows
     ``β_dual ≥ β(1 − rtol)``, or ``None``: the bound ``β`` is then within ``rtol`` of the LMI optimum."""
     tried = set()

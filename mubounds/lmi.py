@@ -148,7 +148,7 @@ def dinkelbach(M: np.ndarray, s: BlockStructure, start: Scalings, *, use_g: bool
                 # The multiplier belongs to the step at the old β; re-balanced on its own top eigenvectors
                 # (plus the new point's), one tiny SDP often certifies the new β already.
                 if db.value > best * (1.0 - POLISH_GAP):
-                    db = certify_gap(M, s, best_sc, best, rtol, ranks=(5, 8), guess=W) or db
+                    db = certify_gap(M, s, best_sc, best, rtol, ranks=(4,), guess=W) or db
             if db is not None and db.g_residual <= G_RESIDUAL_MAX:
                 g_now = max(0.0, 1.0 - db.value / best)
                 gap = g_now if gap is None else min(gap, g_now)
