@@ -165,7 +165,7 @@ def bfgs(fg, z0: np.ndarray, maxiter: int = 100, ftol: float = 1e-10) -> np.ndar
 def smooth_scalings(M: np.ndarray, s: BlockStructure, start: Scalings | None = None, *, use_g: bool = True,
                     maxiter: int | None = None) -> Scalings:
     """BFGS minimiser of ``β²(x, g̃)`` from ``start`` (diagonal parts taken); returns structured scalings.
-    ``maxiter`` defaults to ``max(100, 10·n)`` for n variables: on the kinks of λ_max BFGS converges only
+    ``maxiter`` defaults to ``max(100, 20·n)`` for n variables: on the kinks of λ_max BFGS converges only
     linearly, at a rate that slows with n (36 complex scalars needed ~400 iterations to 1e-7)."""
     prob = _Eig(M, s, use_g and s.has_real)
     z0 = prob.start_from(start)
@@ -173,7 +173,7 @@ def smooth_scalings(M: np.ndarray, s: BlockStructure, start: Scalings | None = N
         return prob.scalings(z0)
     try:
         with np.errstate(all="ignore"):  # the line search may probe wild steps; we clip and re-check
-            z = bfgs(prob.value_grad, z0, maxiter=max(100, 10 * z0.size) if maxiter is None else maxiter)
+            z = bfgs(prob.value_grad, z0, maxiter=max(100, 20 * z0.size) if maxiter is None else maxiter)
         z = z if np.all(np.isfinite(z)) else z0
     except (np.linalg.LinAlgError, ValueError, FloatingPointError):
         z = z0
