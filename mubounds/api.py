@@ -13,7 +13,7 @@ import numpy as np
 
 from .balancing import osborne_bound, perron_bound
 from .certificate import Scalings, bound_from_scalings, check_upper_certificate, identity_scalings
-from .duality import certify_gap, supports as dual_supports
+from .duality import G_RESIDUAL_MAX, certify_gap, dual_value, supports as dual_supports
 from .errors import MuInputError, MuSolverWarning
 from .lmi import LmiOutcome, dinkelbach
 from .smooth import smooth_scalings
@@ -35,10 +35,10 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
     nrm = float(np.linalg.norm(M, 2))
     if nrm == 0.0:
         sc = identity_scalings(s, real_g=s.has_real)
-        return UpperBound(0.0, sc, method, s, M, True, None, 0, "zero matrix", 0.0)
+        return UpperBound(0.0, sc, method, s, M, True, None, 0, "zero matrix")
     Mn = M / nrm  # μ is homogeneous: work at unit σ̄ for solver conditioning
     b_os, sc_os, sweeps = osborne_bound(Mn, s)
-    fallback, status, iters, used, dual_lo = None, "", sweeps, method, None
+    fallback, status, iters, used, dual_w = None, "", sweeps, method, None
     if method == "osborne":
         sc = sc_os
     elif method == "perron":
@@ -71,8 +71,8 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
                 b_fast = bound_from_scalings(Mn, start)
                 cert = certify_gap(Mn, s, start, b_fast, rtol)
                 if cert is not None:
-                    return _finish(M, s, _rescale(start, nrm), "lmi", None, 0, "dual certificate",
-                                   cert.value * nrm, sc_os, nrm)
+                    return _finish(M, s, _rescale(start, nrm), "lmi", None, 0, "dual certificate", cert.W,
+                                   sc_os, nrm)
         out = dinkelbach(Mn, s, start, **opts)
         # BFGS uses one d per block, so with repeated scalar blocks its D is no yardstick for the D optimum.
         repeated = any(b.is_scalar and b.rows > 1 for b in s.blocks)
@@ -84,13 +84,13 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
             if pre.failure is None:
                 again = dinkelbach(Mn, s, pre.scalings, **opts)
                 best = min((out, pre, again), key=lambda o: o.value)
-                gaps = [o.value * (1 - o.gap) for o in (out, pre, again) if o.gap is not None]
+                duals = [o.dual for o in (out, pre, again) if o.dual is not None]
                 out = LmiOutcome(best.value, best.scalings, out.steps + pre.steps + again.steps, best.status,
                                  out.failure if best is out else None,
-                                 1 - max(gaps) / best.value if gaps else None)
-        if out.gap is not None:
+                                 max(duals, key=lambda d: d.value) if duals else None)
+        if out.dual is not None:
             # a lower bound on the LMI optimum: it stays valid whichever scalings are returned
-            dual_lo = out.value * (1.0 - out.gap) * nrm
+            dual_w = out.dual.W
         if warm_sc is not None and bound_from_scalings(Mn, warm_sc) < out.value:
             out = LmiOutcome(bound_from_scalings(Mn, warm_sc), warm_sc, out.steps, "neighbour's scalings",
                              out.failure)
@@ -99,15 +99,20 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
             fallback = f"LMI solver failed ({out.failure}); returned the best certified scalings found"
             if out.steps <= 1:
                 used = "osborne"
-    return _finish(M, s, _rescale(sc, nrm), used, fallback, iters, status, dual_lo, sc_os, nrm)
+    return _finish(M, s, _rescale(sc, nrm), used, fallback, iters, status, dual_w, sc_os, nrm)
 
 
-def _finish(M, s, sc, used, fallback, iters, status, dual_lo, sc_os, nrm) -> UpperBound:
+def _finish(M, s, sc, used, fallback, iters, status, dual_w, sc_os, nrm) -> UpperBound:
     """The bound recomputed from the scalings and re-checked; Osborne's (then σ̄) if the check fails.
-    ``dual_lo``: a certified lower bound on the LMI optimum (or None), reported as the relative gap."""
+    ``dual_w``: a dual certificate (W ⪰ 0, or None); its lower bound on the LMI optimum is recomputed here
+    from ``M`` itself and reported as the relative gap."""
     value = bound_from_scalings(M, sc)
-    gap = None if dual_lo is None or value <= 0 else max(0.0, 1.0 - dual_lo / value)
-    res = UpperBound(value, sc, used, s, M, True, fallback, iters, status, gap)
+    gap, dual = None, None
+    if dual_w is not None and value > 0:
+        db = dual_value(M, s, dual_w)  # W is scale-free: a certificate for M/‖M‖ is one for M
+        if db is not None and db.g_residual <= G_RESIDUAL_MAX:
+            gap, dual = max(0.0, 1.0 - db.value / value), db.W
+    res = UpperBound(value, sc, used, s, M, True, fallback, iters, status, gap, dual)
     chk = res.verify()
     if not chk:
         # Should not happen (the value is computed from the scalings); fall back to Osborne's bound,
@@ -144,7 +149,8 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "clarabel", rtol: fl
     structures with one scaling per block a dual certificate (:mod:`mubounds.duality`: ``W ⪰ 0`` with
     ``β_dual(W) ≤ inf_{P,G} β``, one tiny SDP on the top eigenspace, or the step SDP's own multiplier)
     decides when the bound is within ``rtol`` of the LMI optimum, so complex structures usually need no
-    full-size SDP and Dinkelbach needs no confirming one; ``result.gap`` reports the certified distance.
+    full-size SDP and Dinkelbach needs no confirming one; ``result.gap`` reports the certified distance
+    and ``result.dual`` carries its certificate W (``result.check_gap()`` recomputes it).
     ``fast=False`` is the plain reference iteration from the Osborne scalings.
     Returns an :class:`UpperBound` (``value``, ``scalings``, ``verify()``) or, for a stack, a
     :class:`BoundStack` of them whose ``value`` is an array.

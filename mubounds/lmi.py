@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .certificate import Scalings, _sqrt_psd, bound_from_scalings
-from .duality import G_RESIDUAL_MAX, certify_gap, dual_value, supports as dual_supports
+from .duality import G_RESIDUAL_MAX, DualBound, certify_gap, dual_value, supports as dual_supports
 from .lmi_model import lmi_model
 from .sdp import SdpFailure, solve_step
 from .structure import BlockStructure
@@ -37,7 +37,7 @@ class LmiOutcome:
     steps: int
     status: str
     failure: str | None  # None when the iteration converged without solver trouble
-    gap: float | None = None  # certified distance to the LMI optimum (relative), from the SDP's multiplier
+    dual: DualBound | None = None  # the best dual certificate met (a lower bound on the LMI optimum)
 
 
 def _inv_psd(T: np.ndarray) -> np.ndarray:
@@ -87,7 +87,7 @@ def dinkelbach(M: np.ndarray, s: BlockStructure, start: Scalings, *, use_g: bool
         best_sc = Scalings(best_sc.pz, best_sc.pw, np.zeros((s.p, s.m), complex))
     best = bound_from_scalings(M, best_sc)
     t0 = time.perf_counter()
-    steps, status, failure, gap = 0, "start", None, None
+    steps, status, failure, best_dual = 0, "start", None, None
     box = BOX_START
     certify = dual_supports(s) and (use_g or not s.has_real)
     while steps < max_steps and best > 0 and np.isfinite(best):
@@ -150,8 +150,8 @@ def dinkelbach(M: np.ndarray, s: BlockStructure, start: Scalings, *, use_g: bool
                 if db.value > best * (1.0 - POLISH_GAP):
                     db = certify_gap(M, s, best_sc, best, rtol, ranks=(4,), guess=W) or db
             if db is not None and db.g_residual <= G_RESIDUAL_MAX:
-                g_now = max(0.0, 1.0 - db.value / best)
-                gap = g_now if gap is None else min(gap, g_now)
+                if best_dual is None or db.value > best_dual.value:
+                    best_dual = db
                 if db.value >= best * (1.0 - rtol):
                     status = "converged (dual certificate)"
                     break
@@ -166,4 +166,4 @@ def dinkelbach(M: np.ndarray, s: BlockStructure, start: Scalings, *, use_g: bool
             box = max(BOX_MIN, box ** 0.5)
         elif ratio > 0.5:
             box = min(BOX_MAX, box * box)
-    return LmiOutcome(best, best_sc, steps, status, failure, gap)
+    return LmiOutcome(best, best_sc, steps, status, failure, best_dual)

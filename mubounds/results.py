@@ -8,6 +8,7 @@ from typing import Generic, Sequence, TypeVar
 import numpy as np
 
 from .certificate import CertificateCheck, Scalings, check_upper_certificate
+from .duality import G_RESIDUAL_MAX, dual_value
 from .structure import BlockStructure
 
 
@@ -19,9 +20,9 @@ class UpperBound:
     by an eigenvalue test, never copied from a solver. ``method`` names what produced the scalings
     (``"lmi"``, ``"osborne"``, ``"perron"``), ``fallback`` says why a weaker method's bound was returned
     (``None`` when the requested method succeeded), ``iterations`` counts SDP solves (or balancing sweeps).
-    ``gap``, when not ``None``, is certified: ``value·(1 − gap)`` is a lower bound on the best bound any D,G
-    scalings give (a dual certificate, :mod:`mubounds.duality`), so the bound is within ``gap`` of the LMI
-    optimum.
+    ``gap``, when not ``None``, is certified by ``dual`` (m×m, ``W ⪰ 0``, :mod:`mubounds.duality`):
+    ``value·(1 − gap) = β_dual(W)`` is a lower bound on the best bound any D,G scalings give, so the bound is
+    within ``gap`` of the LMI optimum; :meth:`check_gap` recomputes it from ``W`` and ``M``.
     """
 
     value: float
@@ -34,10 +35,21 @@ class UpperBound:
     iterations: int = 0
     solver_status: str = ""
     gap: float | None = None
+    dual: np.ndarray | None = field(default=None, repr=False)
 
     def verify(self, tol: float = 1e-7) -> CertificateCheck:
         """Re-check the certificate from the scalings alone (structure, ``P_w ≻ 0``, LMI eigenvalue test)."""
         return check_upper_certificate(self.matrix, self.structure, self.scalings, self.value, tol)
+
+    def check_gap(self) -> float | None:
+        """The gap recomputed from the dual certificate: ``1 − β_dual(W)/value`` (``None`` without one, or
+        when ``W`` is not G-orthogonal to the dual's tolerance)."""
+        if self.dual is None or self.value <= 0:
+            return None
+        db = dual_value(self.matrix, self.structure, self.dual)
+        if db is None or db.g_residual > G_RESIDUAL_MAX:
+            return None
+        return max(0.0, 1.0 - db.value / self.value)
 
     @property
     def dz(self) -> np.ndarray:

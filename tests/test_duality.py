@@ -36,6 +36,7 @@ def test_fast_path_reports_a_certified_gap_for_complex_scalars(rng):
         ref = mu_upper(M, blk, fast=False, rtol=1e-9)
         assert fast.verify()
         assert fast.gap is not None and 0.0 <= fast.gap <= 1e-6
+        assert fast.check_gap() == pytest.approx(fast.gap, abs=1e-12)  # recomputed from W and M alone
         # the dual value lies below the reference optimum, the bound above it
         assert fast.value * (1 - fast.gap) <= ref.value * (1 + 1e-9)
         assert fast.value <= ref.value * (1 + 1e-6)
@@ -51,10 +52,21 @@ def test_mixed_gap_is_below_every_bound(rng):
         if r.gap is None:
             continue
         seen += 1
+        assert r.check_gap() == pytest.approx(r.gap, abs=1e-12)
         ref = mu_upper(M, blk, fast=False, rtol=1e-9).value
         assert r.value * (1 - r.gap) <= ref * (1 + 1e-7)
         assert r.value <= ref * (1 + 1e-6) or r.gap > 1e-6
     assert seen > 0
+
+
+def test_gap_certificate_scales_with_m(rng):
+    """W certifies the gap for αM as well (β_dual is homogeneous of degree one in M)."""
+    M = crandn(rng, 6, 6)
+    r = mu_upper(M, [[1, 1]] * 6)
+    r3 = mu_upper(3.0 * M, [[1, 1]] * 6)
+    assert r.gap is not None and r3.gap is not None
+    assert dual_value(3.0 * M, r.structure, r.dual).value == pytest.approx(
+        3.0 * dual_value(M, r.structure, r.dual).value, rel=1e-12)
 
 
 def test_g_orthogonality_residual_is_measured(rng):
