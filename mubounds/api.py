@@ -13,11 +13,11 @@ import numpy as np
 
 from .balancing import osborne_bound, perron_bound
 from .certificate import Scalings, bound_from_scalings, check_upper_certificate, identity_scalings
-from .duality import G_RESIDUAL_MAX, certify_gap, dual_value, supports as dual_supports
+from .duality import certify_gap, supports as dual_supports
 from .errors import MuInputError, MuSolverWarning
 from .lmi import LmiOutcome, dinkelbach
 from .smooth import smooth_scalings
-from .results import BoundStack, LowerBound, UpperBound, check_lower_witness, stack
+from .results import BoundStack, LowerBound, UpperBound, certified_gap, check_lower_witness, stack
 from .structure import as_structure, BlockStructure
 from .validation import as_matrix_stack, check_positive_float, check_positive_int
 
@@ -107,12 +107,8 @@ def _finish(M, s, sc, used, fallback, iters, status, dual_w, sc_os, nrm) -> Uppe
     ``dual_w``: a dual certificate (W ⪰ 0, or None); its lower bound on the LMI optimum is recomputed here
     from ``M`` itself and reported as the relative gap."""
     value = bound_from_scalings(M, sc)
-    gap, dual = None, None
-    if dual_w is not None and value > 0:
-        db = dual_value(M, s, dual_w)  # W is scale-free: a certificate for M/‖M‖ is one for M
-        if db is not None and db.g_residual <= G_RESIDUAL_MAX:
-            gap, dual = max(0.0, 1.0 - db.value / value), db.W
-    res = UpperBound(value, sc, used, s, M, True, fallback, iters, status, gap, dual)
+    gap = certified_gap(M, s, dual_w, value)  # W is scale-free: a certificate for M/‖M‖ is one for M
+    res = UpperBound(value, sc, used, s, M, True, fallback, iters, status, gap, None if gap is None else dual_w)
     chk = res.verify()
     if not chk:
         # Should not happen (the value is computed from the scalings); fall back to Osborne's bound,

@@ -12,6 +12,17 @@ from .duality import G_RESIDUAL_MAX, dual_value
 from .structure import BlockStructure
 
 
+def certified_gap(M: np.ndarray, s: BlockStructure, W: np.ndarray | None, value: float) -> float | None:
+    """``1 − β_dual(W)/value`` from M and the dual certificate W alone; ``None`` without one, or when W is
+    not G-orthogonal to the dual's tolerance."""
+    if W is None or value <= 0:
+        return None
+    db = dual_value(M, s, W)
+    if db is None or db.g_residual > G_RESIDUAL_MAX:
+        return None
+    return max(0.0, 1.0 - db.value / value)
+
+
 @dataclass(frozen=True)
 class UpperBound:
     r"""A certified upper bound ``μ_Δ(M) ≤ value``.
@@ -42,14 +53,8 @@ class UpperBound:
         return check_upper_certificate(self.matrix, self.structure, self.scalings, self.value, tol)
 
     def check_gap(self) -> float | None:
-        """The gap recomputed from the dual certificate: ``1 − β_dual(W)/value`` (``None`` without one, or
-        when ``W`` is not G-orthogonal to the dual's tolerance)."""
-        if self.dual is None or self.value <= 0:
-            return None
-        db = dual_value(self.matrix, self.structure, self.dual)
-        if db is None or db.g_residual > G_RESIDUAL_MAX:
-            return None
-        return max(0.0, 1.0 - db.value / self.value)
+        """The gap recomputed from the dual certificate ``dual`` and ``M`` (see :func:`certified_gap`)."""
+        return certified_gap(self.matrix, self.structure, self.dual, self.value)
 
     @property
     def dz(self) -> np.ndarray:
