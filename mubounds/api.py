@@ -8,12 +8,13 @@ and the result is a :class:`~mubounds.results.BoundStack` whose ``value`` is the
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
-from .balancing import osborne_bound, perron_bound
+from .balancing import osborne_scalings, perron_bound
 from .certificate import Scalings, bound_from_scalings, check_upper_certificate, identity_scalings
-from .duality import certify_gap, supports as dual_supports
+from .duality import certify_gaps, supports as dual_supports
 from .errors import MuInputError, MuSolverWarning
 from .lmi import LmiOutcome, dinkelbach
 from .smooth import smooth_scalings
@@ -30,50 +31,94 @@ def _rescale(sc: Scalings, factor: float) -> Scalings:
     return Scalings(sc.pz, sc.pw, None if sc.g is None else sc.g * factor)
 
 
-def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings | None, *, backend: str,
-                 rtol: float, max_steps: int, time_limit: float, lower: float, fast: bool) -> UpperBound:
-    nrm = float(np.linalg.norm(M, 2))
+@dataclass(frozen=True)
+class _Prepared:
+    """What the whole stack computes in lockstep before each point's own iteration (all at unit σ̄)."""
+
+    nrm: float
+    b_os: float
+    sc_os: Scalings
+    sweeps: int
+    start: Scalings | None = None  # best of Osborne and BFGS (D, then D,G)
+    d_only: Scalings | None = None  # the BFGS D-only minimiser (the mixed iteration's fallback start)
+    cert: object = None  # a dual certificate of ``start`` (complex structures), or None
+
+
+def _prepare(data: np.ndarray, s: BlockStructure, method: str, fast: bool, rtol: float,
+             first_start: Scalings | None) -> list[_Prepared]:
+    r"""Osborne scalings of every point, and on the fast LMI path the BFGS minimisers and the dual
+    certificates of complex structures, each computed for the whole stack at once: one batched
+    eigensolver call per BFGS iteration (:func:`~mubounds.smooth.smooth_scalings` on the stack) and one
+    joint Clarabel solve for the certificates (:func:`~mubounds.duality.certify_gaps`)."""
+    nrm = np.linalg.norm(data, 2, axis=(1, 2))
+    live = np.flatnonzero(nrm > 0)
+    out: list[_Prepared | None] = [_Prepared(0.0, 0.0, identity_scalings(s, real_g=s.has_real), 0)
+                                   if v == 0 else None for v in nrm]
+    if live.size == 0:
+        return out
+    Mn = data[live] / nrm[live][:, None, None]  # μ is homogeneous: work at unit σ̄ for solver conditioning
+    sc_os, sweeps = osborne_scalings(Mn, s)
+    b_os = [bound_from_scalings(M, sc) for M, sc in zip(Mn, sc_os)]
+    if method != "lmi" or not fast:
+        for j, i in enumerate(live):
+            out[i] = _Prepared(float(nrm[i]), b_os[j], sc_os[j], sweeps)
+        return out
+    start, bst = list(sc_os), list(b_os)
+    if first_start is not None and live[0] == 0:
+        w = _rescale(first_start, 1.0 / nrm[0])
+        if bound_from_scalings(Mn[0], w) < bst[0]:
+            start[0], bst[0] = w, bound_from_scalings(Mn[0], w)
+    # BFGS on the eigenvalue form gets close to the optimum in milliseconds; the SDP steps polish.
+    # With real blocks: D first (a convex problem), then D and G from there.
+    d_only = start
+    for use_g in ((False, True) if s.has_real else (False,)):
+        cand = smooth_scalings(Mn, s, start, use_g=use_g)
+        for j, c in enumerate(cand):
+            b = bound_from_scalings(Mn[j], c)
+            if b < bst[j]:
+                start[j], bst[j] = c, b
+        if not use_g:
+            d_only = list(start)
+    certs = [None] * len(live)
+    if not s.has_real and dual_supports(s):
+        # Complex structures: the BFGS point usually sits at the optimum already; a dual certificate on its
+        # top eigenspace (one tiny SDP per point, all in one solve) proves it, and no full-size SDP is needed.
+        certs = certify_gaps(Mn, s, start, bst, rtol)
+    for j, i in enumerate(live):
+        out[i] = _Prepared(float(nrm[i]), b_os[j], sc_os[j], sweeps, start[j], d_only[j], certs[j])
+    return out
+
+
+def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings | None, prep: _Prepared, *,
+                 backend: str, rtol: float, max_steps: int, time_limit: float, lower: float) -> UpperBound:
+    nrm = prep.nrm
     if nrm == 0.0:
-        sc = identity_scalings(s, real_g=s.has_real)
-        return UpperBound(0.0, sc, method, s, M, True, None, 0, "zero matrix")
-    Mn = M / nrm  # μ is homogeneous: work at unit σ̄ for solver conditioning
-    b_os, sc_os, sweeps = osborne_bound(Mn, s)
-    fallback, status, iters, used, dual_w = None, "", sweeps, method, None
+        return UpperBound(0.0, prep.sc_os, method, s, M, True, None, 0, "zero matrix")
+    Mn = M / nrm
+    b_os, sc_os = prep.b_os, prep.sc_os
+    fallback, status, iters, used, dual_w = None, "", prep.sweeps, method, None
     if method == "osborne":
         sc = sc_os
     elif method == "perron":
         _, sc, iters = perron_bound(Mn, s)
     else:
-        start, warm_sc = sc_os, None
+        fast = prep.start is not None
+        start, warm_sc = (prep.start if fast else sc_os), None
         if warm is not None:
             w = _rescale(warm, 1.0 / nrm)
-            if bound_from_scalings(Mn, w) < b_os:
-                # With real blocks a neighbour's D,G can steer the iteration into a stall well above the
-                # optimum (seen: 45% on a real robust-stability curve); there the neighbour's scalings are
-                # only kept as a certified candidate, and the iteration starts cold.
-                if s.has_real:
-                    warm_sc = w
-                else:
-                    start = w
+            # A neighbour's scalings are only a certified candidate: with real blocks a neighbour's D,G can
+            # steer the iteration into a stall well above the optimum (seen: 45% on a real robust-stability
+            # curve), so the iteration starts from this point's own Osborne/BFGS scalings.
+            if bound_from_scalings(Mn, w) < bound_from_scalings(Mn, start):
+                warm_sc = w
+        if prep.cert is not None:
+            return _finish(M, s, _rescale(start, nrm), "lmi", None, 0, "dual certificate", prep.cert.W,
+                           sc_os, nrm)
+        if warm_sc is not None and not s.has_real:
+            start = warm_sc  # without G the D problem is convex: a better start only helps
         opts = dict(lower=lower / nrm, rtol=rtol, max_steps=max_steps, time_limit=time_limit, backend=backend)
-        if fast:
-            # BFGS on the eigenvalue form gets close to the optimum in milliseconds; the SDP steps polish.
-            # With real blocks: D first (a convex problem), then D and G from there.
-            for use_g in ((False, True) if s.has_real else (False,)):
-                cand = smooth_scalings(Mn, s, start, use_g=use_g)
-                if bound_from_scalings(Mn, cand) < bound_from_scalings(Mn, start):
-                    start = cand
-                if not use_g:
-                    d_only = start
-            if not s.has_real and dual_supports(s):
-                # Complex structures: the BFGS point usually sits at the optimum already; a dual certificate
-                # on its top eigenspace (one tiny SDP) proves it, and the full-size SDPs are skipped.
-                b_fast = bound_from_scalings(Mn, start)
-                cert = certify_gap(Mn, s, start, b_fast, rtol)
-                if cert is not None:
-                    return _finish(M, s, _rescale(start, nrm), "lmi", None, 0, "dual certificate", cert.W,
-                                   sc_os, nrm)
         out = dinkelbach(Mn, s, start, **opts)
+        d_only = prep.d_only
         # BFGS uses one d per block, so with repeated scalar blocks its D is no yardstick for the D optimum.
         repeated = any(b.is_scalar and b.rows > 1 for b in s.blocks)
         if s.has_real and (not fast or repeated or out.value > bound_from_scalings(Mn, d_only) * (1 - 1e-3)):
@@ -161,10 +206,11 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "clarabel", rtol: fl
     max_steps = check_positive_int(max_steps, "max_steps")
     time_limit = check_positive_float(time_limit, "time_limit")
     lows = np.zeros(len(data)) if lower is None else np.broadcast_to(np.asarray(lower, float), (len(data),))
+    preps = _prepare(data, s, method, fast, rtol, start)
     points, warm = [], start
     for k, Mk in enumerate(data):
-        res = _upper_point(Mk, s, method, warm if warm_start else None, backend=backend, rtol=rtol,
-                           max_steps=max_steps, time_limit=time_limit, lower=float(lows[k]), fast=fast)
+        res = _upper_point(Mk, s, method, warm if warm_start else None, preps[k], backend=backend, rtol=rtol,
+                           max_steps=max_steps, time_limit=time_limit, lower=float(lows[k]))
         points.append(res)
         warm = res.scalings if res.value > 0 else None
     return points[0] if single else stack(points)

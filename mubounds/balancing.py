@@ -24,43 +24,47 @@ REGULARISATION = 1e-7
 
 
 def block_norm_matrix(M: np.ndarray, s: BlockStructure) -> np.ndarray:
-    """``N_ij = σ̄(M[z_i, w_j])`` (n×n, nonnegative)."""
+    """``N_ij = σ̄(M[z_i, w_j])`` (n×n, nonnegative); for an (N, p, m) stack, the (N, n, n) stack."""
+    Ms = np.asarray(M)[None] if np.ndim(M) == 2 else np.asarray(M)
     n = len(s)
-    N = np.empty((n, n))
+    out = np.empty((len(Ms), n, n))
     for i in range(n):
-        zi = M[s.z_slice(i)]
+        zi = Ms[:, s.z_slice(i)]
         for j in range(n):
-            blk = zi[:, s.w_slice(j)]
-            N[i, j] = np.linalg.norm(blk, 2) if blk.shape[0] * blk.shape[1] > 1 else abs(blk[0, 0])
-    return N
+            blk = zi[:, :, s.w_slice(j)]
+            out[:, i, j] = (np.linalg.norm(blk, 2, axis=(1, 2)) if blk.shape[1] * blk.shape[2] > 1
+                            else np.abs(blk[:, 0, 0]))
+    return out[0] if np.ndim(M) == 2 else out
 
 
 def _regularised(N: np.ndarray) -> np.ndarray:
-    scale = float(N.max()) if N.size and N.max() > 0 else 1.0
-    return N + REGULARISATION * scale * np.ones_like(N)
+    scale = np.max(N, axis=(-2, -1), keepdims=True, initial=0.0)
+    return N + REGULARISATION * np.where(scale > 0, scale, 1.0) * np.ones_like(N)
 
 
 def osborne_d(N: np.ndarray, sweeps: int = 50, tol: float = 1e-6) -> tuple[np.ndarray, int]:
     r"""Osborne's iteration: ``d`` minimising ``‖D N D^{-1}‖_F`` (rows and columns of equal 2-norm off the
-    diagonal). Returns ``(d, sweeps used)``; ``d`` normalised to ``max d = 1``."""
-    A = _regularised(N) ** 2
-    n = A.shape[0]
-    d = np.ones(n)
-    off = ~np.eye(n, dtype=bool)
+    diagonal). Returns ``(d, sweeps used)``; ``d`` normalised to ``max d = 1``. ``N`` may be an (K, n, n)
+    stack: all K are balanced together (one vector operation per coordinate), until every one converged."""
+    A = _regularised(np.asarray(N, float)[None] if np.ndim(N) == 2 else np.asarray(N, float)) ** 2
+    K, n = A.shape[0], A.shape[1]
+    A = A * (1.0 - np.eye(n))  # off the diagonal only
+    d = np.ones((K, n))
+    k = 0
     for k in range(1, sweeps + 1):
         worst = 0.0
         for i in range(n):
             # squared row/column norms of D N D^{-1} at i, off the diagonal
-            r = float(np.dot(A[i, off[i]], (d[i] / d[off[i]]) ** 2))
-            c = float(np.dot(A[off[i], i], (d[off[i]] / d[i]) ** 2))
-            if r <= 0 or c <= 0:
-                continue
-            f = (c / r) ** 0.25
-            worst = max(worst, abs(f - 1.0))
-            d[i] *= f
+            r = np.einsum("kj,kj->k", A[:, i, :], (d[:, i, None] / d) ** 2)
+            c = np.einsum("kj,kj->k", A[:, :, i], (d / d[:, i, None]) ** 2)
+            good = (r > 0) & (c > 0)
+            f = np.where(good, (np.where(good, c, 1.0) / np.where(good, r, 1.0)) ** 0.25, 1.0)
+            worst = max(worst, float(np.max(np.abs(f - 1.0))))
+            d[:, i] *= f
         if worst < tol:
             break
-    return d / d.max(), k
+    d = d / d.max(axis=1, keepdims=True)
+    return (d[0] if np.ndim(N) == 2 else d), k
 
 
 def perron_d(N: np.ndarray) -> np.ndarray:
@@ -91,6 +95,12 @@ def osborne_bound(M: np.ndarray, s: BlockStructure) -> tuple[float, Scalings, in
     d, k = osborne_d(block_norm_matrix(M, s))
     sc = scalings_from_d(s, d, with_g=s.has_real)
     return bound_from_scalings(M, sc), sc, k
+
+
+def osborne_scalings(Ms: np.ndarray, s: BlockStructure) -> tuple[list[Scalings], int]:
+    """Osborne scalings of every matrix of an (N, p, m) stack, balanced together: ``(scalings, sweeps)``."""
+    d, k = osborne_d(block_norm_matrix(Ms, s))
+    return [scalings_from_d(s, di, with_g=s.has_real) for di in d], k
 
 
 def perron_bound(M: np.ndarray, s: BlockStructure) -> tuple[float, Scalings, int]:

@@ -82,14 +82,10 @@ def _functionals(A: np.ndarray, V: np.ndarray, s: BlockStructure, real: list[int
     return coef(Zs), coef(Ws), coef(C)
 
 
-def dual_bound(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, k: int,
-               rtol: float = 1e-6, guess: np.ndarray | None = None) -> DualBound | None:
-    r"""Seek ``W`` on the top-``k`` eigenspace of the whitened pencil at ``sc`` that certifies
-    ``β_dual ≥ β(1 − rtol)`` (one SDP: ``max s`` s.t. ``z_i − t w_i ≥ s``, ``c_k = 0``, ``tr Y = 1``,
-    ``Y ⪰ 0``, ``t = (1 − rtol)²`` at unit β). Returns the certificate with its exact ``β_dual`` (which may
-    fall short of the target), or ``None`` when the SDP gives no usable ``Y``. With ``guess`` (a dual
-    matrix in M's coordinates, e.g. the last step SDP's multiplier) the subspace also holds its top-``k``
-    eigenvectors: near a non-attained optimum (a d_i → 0) the dual lives off the top eigenspace."""
+def _dual_problem(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, k: int, rtol: float,
+                  guess: np.ndarray | None):
+    r"""Clarabel data ``(q, A, b, cones)`` of the certificate SDP at ``sc`` (see :func:`dual_bound`) and what
+    turns its solution back into ``W``: ``(V, B, dw)``; ``None`` when the structure is not supported."""
     import clarabel
 
     if not supports(s) or not np.isfinite(beta) or beta <= 0:
@@ -129,21 +125,72 @@ def dual_bound(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, k: i
     A_psd[:, :nb] = -psd_map
     q = np.zeros(nv)
     q[nb] = -1.0
-    try:
-        sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, sp.csc_matrix(np.vstack([A_eq, A_in, A_psd])),
-                                     np.concatenate([b_eq, np.zeros(n + psd_map.shape[0])]),
-                                     [clarabel.ZeroConeT(len(b_eq)), clarabel.NonnegativeConeT(n),
-                                      clarabel.PSDTriangleConeT(2 * k)], _clarabel_settings(1e-10)).solve()
-    except BaseException as exc:  # noqa: BLE001 - Clarabel's Rust panic is a BaseException
-        _reraise_control_flow(exc)
-        return None
-    y = np.asarray(sol.x, float)[:nb]
-    if y.size != nb or not np.all(np.isfinite(y)):
+    cones = [clarabel.ZeroConeT(len(b_eq)), clarabel.NonnegativeConeT(n), clarabel.PSDTriangleConeT(2 * k)]
+    rows = np.concatenate([b_eq, np.zeros(n + psd_map.shape[0])])
+    return q, np.vstack([A_eq, A_in, A_psd]), rows, cones, (V, B, dw)
+
+
+def _dual_from(M: np.ndarray, s: BlockStructure, y: np.ndarray, back) -> DualBound | None:
+    """The certificate from the SDP's ``y``: ``Y`` made PSD, mapped to M's coordinates, valued from M."""
+    V, B, dw = back
+    y = np.asarray(y, float)[: len(B)]
+    if y.size != len(B) or not np.all(np.isfinite(y)):
         return None
     Y = _psd_part(np.einsum("j,jab->ab", y, B))  # the solver's Y may be indefinite by its tolerance
     # W in M's coordinates (P_w = D_w²): W = D_w⁻¹ V Y Vᴴ D_w⁻¹; its value is recomputed from M alone.
     Wm = (V @ Y @ V.conj().T) / dw[:, None] / dw[None, :]
-    return dual_value(M, s, Wm, rank=k)
+    return dual_value(M, s, Wm, rank=V.shape[1])
+
+
+def _solve(q, A, b, cones):
+    """Clarabel on ``min qᵀx`` s.t. ``b − A x ∈ cones`` (no quadratic term); ``x`` or ``None``."""
+    import clarabel
+
+    nv = len(q)
+    try:
+        sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, sp.csc_matrix(A), b, cones,
+                                     _clarabel_settings(1e-10)).solve()
+    except BaseException as exc:  # noqa: BLE001 - Clarabel's Rust panic is a BaseException
+        _reraise_control_flow(exc)
+        return None
+    return np.asarray(sol.x, float)
+
+
+def dual_bound(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, k: int,
+               rtol: float = 1e-6, guess: np.ndarray | None = None) -> DualBound | None:
+    r"""Seek ``W`` on the top-``k`` eigenspace of the whitened pencil at ``sc`` that certifies
+    ``β_dual ≥ β(1 − rtol)`` (one SDP: ``max s`` s.t. ``z_i − t w_i ≥ s``, ``c_k = 0``, ``tr Y = 1``,
+    ``Y ⪰ 0``, ``t = (1 − rtol)²`` at unit β). Returns the certificate with its exact ``β_dual`` (which may
+    fall short of the target), or ``None`` when the SDP gives no usable ``Y``. With ``guess`` (a dual
+    matrix in M's coordinates, e.g. the last step SDP's multiplier) the subspace also holds its top-``k``
+    eigenvectors: near a non-attained optimum (a d_i → 0) the dual lives off the top eigenspace."""
+    prob = _dual_problem(M, s, sc, beta, k, rtol, guess)
+    if prob is None:
+        return None
+    x = _solve(*prob[:4])
+    return None if x is None else _dual_from(M, s, x, prob[4])
+
+
+def dual_bounds(Ms, s: BlockStructure, scs, betas, k: int, rtol: float = 1e-6) -> list[DualBound | None]:
+    """:func:`dual_bound` for many points at once: their SDPs are independent, so they are stacked into one
+    block-diagonal Clarabel problem (the sum of their objectives) and solved in one call; each certificate
+    is then valued from its own matrix, so a point the joint solve leaves inaccurate only fails its check."""
+    probs = [_dual_problem(M, s, sc, b, k, rtol, None) for M, sc, b in zip(Ms, scs, betas)]
+    live = [i for i, p in enumerate(probs) if p is not None]
+    out: list[DualBound | None] = [None] * len(probs)
+    if not live:
+        return out
+    x = _solve(np.concatenate([probs[i][0] for i in live]),
+               sp.block_diag([sp.csr_matrix(probs[i][1]) for i in live], format="csc"),
+               np.concatenate([probs[i][2] for i in live]), [c for i in live for c in probs[i][3]])
+    if x is None:
+        return out
+    at = 0
+    for i in live:
+        nv = len(probs[i][0])
+        out[i] = _dual_from(Ms[i], s, x[at: at + nv], probs[i][4])
+        at += nv
+    return out
 
 
 def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None = None) -> DualBound | None:
@@ -172,6 +219,10 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
     return DualBound(float(np.sqrt(max(ratio, 0.0))), W, W.shape[0] if rank is None else rank, res)
 
 
+def _certifies(db: DualBound | None, beta: float, rtol: float) -> bool:
+    return db is not None and db.g_residual <= G_RESIDUAL_MAX and db.value >= beta * (1.0 - rtol)
+
+
 def certify_gap(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, rtol: float,
                 ranks=(4, 8, 12, 16), guess: np.ndarray | None = None) -> DualBound | None:
     """The first certificate (over the eigenspace dimensions ``ranks``) that shows
@@ -183,6 +234,14 @@ def certify_gap(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, rto
             continue
         tried.add(k)
         db = dual_bound(M, s, sc, beta, k, 0.5 * rtol, guess)  # aim inside the tolerance: Y is rounded after
-        if db is not None and db.g_residual <= G_RESIDUAL_MAX and db.value >= beta * (1.0 - rtol):
+        if _certifies(db, beta, rtol):
             return db
     return None
+
+
+def certify_gaps(Ms, s: BlockStructure, scs, betas, rtol: float, ranks=(4, 8, 12, 16)) -> list[DualBound | None]:
+    """:func:`certify_gap` for many points: the first eigenspace dimension for all of them in one joint
+    solve (:func:`dual_bounds`), the larger ones point by point for those it did not certify."""
+    first = dual_bounds(Ms, s, scs, betas, ranks[0], 0.5 * rtol)
+    return [db if _certifies(db, b, rtol) else (certify_gap(M, s, sc, b, rtol, ranks[1:]) if ranks[1:] else None)
+            for M, sc, b, db in zip(Ms, scs, betas, first)]

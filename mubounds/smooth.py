@@ -29,11 +29,16 @@ from .structure import BlockStructure
 
 
 class _Eig:
+    """``β²`` and its gradient for a stack of matrices (N, p, m), evaluated at one point per matrix."""
+
     def __init__(self, M: np.ndarray, s: BlockStructure, use_g: bool):
         self.M, self.s = M, s
         self.n = len(s)
         self.z_of = np.concatenate([[i] * b.cols for i, b in enumerate(s.blocks)]).astype(int)
         self.w_of = np.concatenate([[i] * b.rows for i, b in enumerate(s.blocks)]).astype(int)
+        # per-block sums as products with 0/1 indicator matrices (one matmul for the whole stack)
+        self.Iz = (self.z_of[:, None] == np.arange(self.n)[None, :]).astype(float)
+        self.Iw = (self.w_of[:, None] == np.arange(self.n)[None, :]).astype(float)
         # real blocks get a scalar g̃_i (times I for a repeated one): the (z, w) places of those diagonals
         self.real = [i for i, b in enumerate(s.blocks) if b.is_real] if use_g else []
         zr, wr, kr = [], [], []
@@ -43,6 +48,7 @@ class _Eig:
             wr += list(range(ws.start, ws.stop))
             kr += [k] * (zs.stop - zs.start)
         self.zr, self.wr, self.kr = np.array(zr, int), np.array(wr, int), np.array(kr, int)
+        self.Ik = (self.kr[:, None] == np.arange(len(self.real))[None, :]).astype(float)
         self.nx = self.n - 1  # the last block's d is fixed to 1 (the bound is scale invariant)
 
     def unpack(self, z):
@@ -52,37 +58,34 @@ class _Eig:
         g[self.real] = z[self.nx:]
         return x, g
 
-    def value_grad(self, z):
-        M, n = self.M, self.n
-        x = np.zeros(n)
+    def value_grad(self, idx: np.ndarray, Z: np.ndarray):
+        """``(β²_k, ∇β²_k)`` for the matrices ``idx`` at the rows of ``Z``."""
+        M, n, nx = self.M[idx], self.n, self.nx
+        x = np.zeros((len(idx), n))
         # the line search may try wild steps: keep e^x finite (the optimum is far inside this range)
-        x[: self.nx] = np.clip(z[: self.nx], -40.0, 40.0)
-        dz, dw = np.exp(x[self.z_of]), np.exp(x[self.w_of])
-        A = (dz[:, None] * M) / dw[None, :]
-        H = A.conj().T @ A
-        gt = z[self.nx:]
+        x[:, :nx] = np.clip(Z[:, :nx], -40.0, 40.0)
+        dz, dw = np.exp(x[:, self.z_of]), np.exp(x[:, self.w_of])
+        A = (dz[:, :, None] * M) / dw[:, None, :]
+        Ah = A.conj().transpose(0, 2, 1)
+        H = Ah @ A
         if self.real:
-            Gt = np.zeros_like(M)
-            Gt[self.zr, self.wr] = gt[self.kr]
-            X = A.conj().T @ Gt
-            H = H + 1j * (X - X.conj().T)
+            gt = Z[:, nx:][:, self.kr]  # g̃ at each real (z, w) place
+            X = np.zeros_like(H)
+            X[:, :, self.wr] = Ah[:, :, self.zr] * gt[:, None, :]  # Aᴴ G̃: G̃ is nonzero only there
+            H = H + 1j * (X - X.conj().transpose(0, 2, 1))
         w, V = np.linalg.eigh(H)
-        lam, v = float(w[-1]), V[:, -1]
-        u = A @ v
-        Ahu = A.conj().T @ u
-        t1 = np.bincount(self.z_of, np.abs(u) ** 2, minlength=n)
-        t2 = np.bincount(self.w_of, (np.conj(Ahu) * v).real, minlength=n)
-        grad_x = 2.0 * (t1 - t2)
-        grad = np.empty(self.nx + len(self.real))
+        lam, v = w[:, -1], V[:, :, -1]
+        u = np.einsum("kpm,km->kp", A, v)
+        Ahu = np.einsum("kmp,kp->km", Ah, u)
+        grad_x = 2.0 * (np.abs(u) ** 2 @ self.Iz - (np.conj(Ahu) * v).real @ self.Iw)
+        grad = np.empty((len(idx), nx + len(self.real)))
         if self.real:
-            y = Gt @ v
-            Ahy = A.conj().T @ y
-            t3 = np.bincount(self.z_of, (np.conj(u) * y).imag, minlength=n)
-            t4 = np.bincount(self.w_of, (np.conj(v) * Ahy).imag, minlength=n)
-            grad_x -= 2.0 * (t3 - t4)
-            grad[self.nx:] = -2.0 * np.bincount(self.kr, (np.conj(u[self.zr]) * v[self.wr]).imag,
-                                                minlength=len(self.real))
-        grad[: self.nx] = grad_x[: self.nx]
+            y = np.zeros_like(u)
+            y[:, self.zr] = gt * v[:, self.wr]
+            Ahy = np.einsum("kmp,kp->km", Ah, y)
+            grad_x -= 2.0 * ((np.conj(u) * y).imag @ self.Iz - (np.conj(v) * Ahy).imag @ self.Iw)
+            grad[:, nx:] = -2.0 * (np.conj(u[:, self.zr]) * v[:, self.wr]).imag @ self.Ik
+        grad[:, :nx] = grad_x[:, :nx]
         return lam, grad
 
     def scalings(self, z) -> Scalings:
@@ -108,75 +111,126 @@ class _Eig:
         return z
 
 
-def bfgs(fg, z0: np.ndarray, maxiter: int = 100, ftol: float = 1e-10) -> np.ndarray:
+def bfgs_batch(fg, Z0: np.ndarray, maxiter: int = 100, ftol: float = 1e-10) -> np.ndarray:
     r"""BFGS with a weak Wolfe line search (Armijo ``c₁ = 10⁻⁴``, curvature ``c₂ = 0.9``, bracketing by
     bisection and doubling), as Lewis and Overton use it on nonsmooth eigenvalue functions: it converges
-    on the kinks where ``λ_max`` is multiple, where a strong Wolfe search stalls. Stops after ``maxiter``
-    iterations, when a step lowers ``f`` by less than ``ftol·|f|`` twice in a row, or when the line search
-    cannot find a Wolfe point (the kink is resolved to rounding). Written out here because scipy's
-    ``minimize`` costs more in overhead than the 15×15 eigenvalue problems it would drive.
+    on the kinks where ``λ_max`` is multiple, where a strong Wolfe search stalls.
+
+    Runs N independent minimisations in lockstep: ``fg(idx, Z)`` returns ``(f, ∇f)`` of problems ``idx`` at
+    the rows of ``Z``, so one call evaluates every problem still running (one batched eigensolver call for a
+    whole frequency sweep instead of one small call per point). Each problem stops after ``maxiter``
+    iterations, when a step lowers ``f`` by less than ``ftol·|f|`` twice in a row, or when its line search
+    cannot find a Wolfe point in 40 trials (the kink is resolved to rounding; the best Armijo point found is
+    kept). Written out because scipy's ``minimize`` costs more in overhead than the eigenvalue problems.
     """
-    z = np.asarray(z0, float).copy()
-    f, g = fg(z)
-    n = z.size
-    Hi = np.eye(n)
-    small = 0
-    for it in range(maxiter):
-        p = -Hi @ g
-        gp = float(g @ p)
-        if not gp < 0.0:
-            Hi = np.eye(n)
-            p, gp = -g, -float(g @ g)
-        if gp > -1e-300:
+    Z = np.array(Z0, float, copy=True)
+    N, n = Z.shape
+    F, Gr = fg(np.arange(N), Z)
+    F, Gr = np.array(F, float), np.array(Gr, float)
+    eye = np.eye(n)
+    Hi = np.repeat(eye[None], N, axis=0)
+    P, gp = np.zeros((N, n)), np.zeros(N)
+    lo, hi, a = np.zeros(N), np.full(N, np.inf), np.ones(N)
+    trials, its, small = np.zeros(N, int), np.zeros(N, int), np.zeros(N, int)
+    done = np.zeros(N, bool)
+    Zlo, Flo = Z.copy(), F.copy()  # the last Armijo point of each line search (its fallback)
+    # Bookkeeping runs on whole arrays under masks: cheaper than gathering the running subset each time.
+
+    def direction(new):
+        nonlocal P, gp, Hi, lo, hi, a, trials
+        Pn = -np.einsum("kij,kj->ki", Hi, Gr)
+        gn = np.einsum("ki,ki->k", Gr, Pn)
+        bad = new & ~(gn < 0.0)  # not a descent direction: restart from steepest descent
+        if bad.any():
+            Hi = np.where(bad[:, None, None], eye, Hi)
+            Pn = np.where(bad[:, None], -Gr, Pn)
+            gn = np.where(bad, -np.einsum("ki,ki->k", Gr, Gr), gn)
+        P, gp = np.where(new[:, None], Pn, P), np.where(new, gn, gp)
+        done[new & ~(gp < -1e-300)] = True
+        lo, hi, trials = np.where(new, 0.0, lo), np.where(new, np.inf, hi), np.where(new, 0, trials)
+        a0 = np.where(its == 0, np.minimum(1.0, 1.0 / np.maximum(np.max(np.abs(Gr), axis=1), 1e-300)), 1.0)
+        a = np.where(new, a0, a)
+
+    direction(np.ones(N, bool))
+    while True:
+        ia = np.flatnonzero(~done)
+        if ia.size == 0:
             break
-        lo, hi, a = 0.0, np.inf, 1.0
-        if it == 0:
-            a = min(1.0, 1.0 / max(float(np.max(np.abs(g))), 1e-300))
-        for _ in range(40):
-            fn, gn = fg(z + a * p)
-            if not fn <= f + 1e-4 * a * gp:
-                hi = a
-            elif float(gn @ p) < 0.9 * gp:
-                lo = a
-            else:
-                break
-            a = 0.5 * (lo + hi) if np.isfinite(hi) else 2.0 * a
-        else:
-            if lo > 0.0:  # Armijo holds at lo: take it, then stop (nothing better along p to rounding)
-                fn, gn = fg(z + lo * p)
-                if fn < f:
-                    z = z + lo * p
-            break
-        sv, yv = a * p, gn - g
-        small = small + 1 if f - fn <= ftol * abs(f) else 0
-        z, f, g = z + sv, fn, gn
-        if small >= 2:
-            break
-        sy = float(sv @ yv)
-        if sy > 1e-300:
-            if it == 0:
-                Hi = np.eye(n) * (sy / float(yv @ yv))
-            rho = 1.0 / sy
-            Hy = Hi @ yv
-            Hi = Hi - rho * (np.outer(sv, Hy) + np.outer(Hy, sv)) + (rho * rho * float(yv @ Hy) + rho) * np.outer(sv, sv)
-    return z
+        act = ~done
+        Zt = Z + a[:, None] * P
+        Fn, Gn = np.full(N, np.nan), Gr.copy()
+        Fn[ia], Gn[ia] = fg(ia, Zt[ia])
+        armijo = act & (Fn <= F + 1e-4 * a * gp)  # False for NaN: the step is shrunk
+        ok = armijo & (np.einsum("ki,ki->k", Gn, P) >= 0.9 * gp)
+        longer = armijo & ~ok
+        hi = np.where(act & ~armijo, a, hi)
+        lo, Flo = np.where(longer, a, lo), np.where(longer, Fn, Flo)
+        Zlo = np.where(longer[:, None], Zt, Zlo)
+        rej = act & ~ok
+        a = np.where(rej, np.where(np.isfinite(hi), 0.5 * (lo + hi), 2.0 * a), a)
+        trials = trials + rej
+        stuck = rej & (trials >= 40)
+        if stuck.any():  # Armijo holds at lo: take it, then stop (nothing better along p to rounding)
+            take = stuck & (lo > 0.0) & (Flo < F)
+            Z, F = np.where(take[:, None], Zlo, Z), np.where(take, Flo, F)
+            done |= stuck
+        if not ok.any():
+            continue
+        S = np.where(ok[:, None], Zt - Z, 0.0)
+        Y = np.where(ok[:, None], Gn - Gr, 0.0)
+        small = np.where(ok, np.where(F - Fn <= ftol * np.abs(F), small + 1, 0), small)
+        Z, F, Gr = np.where(ok[:, None], Zt, Z), np.where(ok, Fn, F), np.where(ok[:, None], Gn, Gr)
+        sy = np.einsum("ki,ki->k", S, Y)
+        upd = ok & (sy > 1e-300)
+        first = upd & (its == 0)
+        if first.any():
+            scale = sy / np.maximum(np.einsum("ki,ki->k", Y, Y), 1e-300)
+            Hi = np.where(first[:, None, None], eye * scale[:, None, None], Hi)
+        rho = np.where(upd, 1.0 / np.where(upd, sy, 1.0), 0.0)  # 0: that problem's H is left as it is
+        Hy = np.einsum("kij,kj->ki", Hi, Y)
+        SH = S[:, :, None] * Hy[:, None, :]
+        Hi = (Hi - rho[:, None, None] * (SH + SH.transpose(0, 2, 1))
+              + (rho * rho * np.einsum("ki,ki->k", Y, Hy) + rho)[:, None, None] * (S[:, :, None] * S[:, None, :]))
+        its = its + ok
+        fin = ok & ((small >= 2) | (its >= maxiter))
+        done |= fin
+        direction(ok & ~fin)
+    return Z
 
 
-def smooth_scalings(M: np.ndarray, s: BlockStructure, start: Scalings | None = None, *, use_g: bool = True,
-                    maxiter: int | None = None) -> Scalings:
+def bfgs(fg, z0: np.ndarray, maxiter: int = 100, ftol: float = 1e-10) -> np.ndarray:
+    """:func:`bfgs_batch` for one problem: ``fg(z)`` returns ``(f, ∇f)``."""
+    def batched(idx, Z):
+        f, g = fg(Z[0])
+        return np.array([f], float), np.asarray(g, float)[None, :]
+
+    return bfgs_batch(batched, np.asarray(z0, float)[None, :], maxiter, ftol)[0]
+
+
+def smooth_scalings(M: np.ndarray, s: BlockStructure, start=None, *, use_g: bool = True,
+                    maxiter: int | None = None):
     """BFGS minimiser of ``β²(x, g̃)`` from ``start`` (diagonal parts taken); returns structured scalings.
+    ``M`` may be one p×m matrix (``start``: Scalings or None; returns Scalings) or an (N, p, m) stack
+    (``start``: a sequence of N of them; returns a list), minimised in lockstep.
     ``maxiter`` defaults to ``max(100, 20·n)`` for n variables: on the kinks of λ_max BFGS converges only
     linearly, at a rate that slows with n (36 complex scalars needed ~400 iterations to 1e-7)."""
-    prob = _Eig(M, s, use_g and s.has_real)
-    z0 = prob.start_from(start)
-    if z0.size == 0:
-        return prob.scalings(z0)
+    single = np.ndim(M) == 2
+    Ms = np.asarray(M)[None] if single else np.asarray(M)
+    starts = [start] if single else (list(start) if start is not None else [None] * len(Ms))
+    prob = _Eig(Ms, s, use_g and s.has_real)
+    Z0 = np.array([prob.start_from(sc) for sc in starts]).reshape(len(Ms), -1)
+    if Z0.shape[1] == 0:
+        out = [prob.scalings(z) for z in Z0]
+        return out[0] if single else out
     try:
         with np.errstate(all="ignore"):  # the line search may probe wild steps; we clip and re-check
-            z = bfgs(prob.value_grad, z0, maxiter=max(100, 20 * z0.size) if maxiter is None else maxiter)
-        z = z if np.all(np.isfinite(z)) else z0
+            Z = bfgs_batch(prob.value_grad, Z0,
+                           maxiter=max(100, 20 * Z0.shape[1]) if maxiter is None else maxiter)
+        bad = ~np.all(np.isfinite(Z), axis=1)
+        Z[bad] = Z0[bad]
     except (np.linalg.LinAlgError, ValueError, FloatingPointError):
-        z = z0
+        Z = Z0
     # keep the d's within a sane range (the SDP polish works in coordinates relative to them)
-    z[: prob.nx] = np.clip(z[: prob.nx], -30, 30)
-    return prob.scalings(z)
+    Z[:, : prob.nx] = np.clip(Z[:, : prob.nx], -30, 30)
+    out = [prob.scalings(z) for z in Z]
+    return out[0] if single else out
