@@ -104,6 +104,9 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
     else:
         fast = prep.start is not None
         start, warm_sc = (prep.start if fast else sc_os), None
+        if prep.cert is not None:
+            return _finish(M, s, _rescale(start, nrm), "lmi", None, 0, "dual certificate", prep.cert.W,
+                           sc_os, nrm)
         if warm is not None:
             w = _rescale(warm, 1.0 / nrm)
             # A neighbour's scalings are only a certified candidate: with real blocks a neighbour's D,G can
@@ -111,9 +114,6 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
             # curve), so the iteration starts from this point's own Osborne/BFGS scalings.
             if bound_from_scalings(Mn, w) < bound_from_scalings(Mn, start):
                 warm_sc = w
-        if prep.cert is not None:
-            return _finish(M, s, _rescale(start, nrm), "lmi", None, 0, "dual certificate", prep.cert.W,
-                           sc_os, nrm)
         if warm_sc is not None and not s.has_real:
             start = warm_sc  # without G the D problem is convex: a better start only helps
         opts = dict(lower=lower / nrm, rtol=rtol, max_steps=max_steps, time_limit=time_limit, backend=backend)

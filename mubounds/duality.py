@@ -143,13 +143,15 @@ def _dual_from(M: np.ndarray, s: BlockStructure, y: np.ndarray, back) -> DualBou
 
 
 def _solve(q, A, b, cones):
-    """Clarabel on ``min qᵀx`` s.t. ``b − A x ∈ cones`` (no quadratic term); ``x`` or ``None``."""
+    """Clarabel on ``min qᵀx`` s.t. ``b − A x ∈ cones`` (no quadratic term); ``x`` or ``None``.
+    Tolerance 1e-8 at unit β: the target is aimed ``rtol/2`` inside the bound, so an ``s`` short by 1e-8 still
+    certifies, and the value is recomputed from W in any case (1e-10 cost 30% more iterations)."""
     import clarabel
 
     nv = len(q)
     try:
         sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, sp.csc_matrix(A), b, cones,
-                                     _clarabel_settings(1e-10)).solve()
+                                     _clarabel_settings(1e-8)).solve()
     except BaseException as exc:  # noqa: BLE001 - Clarabel's Rust panic is a BaseException
         _reraise_control_flow(exc)
         return None

@@ -75,14 +75,14 @@ class _Eig:
             H = H + 1j * (X - X.conj().transpose(0, 2, 1))
         w, V = np.linalg.eigh(H)
         lam, v = w[:, -1], V[:, :, -1]
-        u = np.einsum("kpm,km->kp", A, v)
-        Ahu = np.einsum("kmp,kp->km", Ah, u)
+        u = (A @ v[:, :, None])[:, :, 0]
+        Ahu = (Ah @ u[:, :, None])[:, :, 0]
         grad_x = 2.0 * (np.abs(u) ** 2 @ self.Iz - (np.conj(Ahu) * v).real @ self.Iw)
         grad = np.empty((len(idx), nx + len(self.real)))
         if self.real:
             y = np.zeros_like(u)
             y[:, self.zr] = gt * v[:, self.wr]
-            Ahy = np.einsum("kmp,kp->km", Ah, y)
+            Ahy = (Ah @ y[:, :, None])[:, :, 0]
             grad_x -= 2.0 * ((np.conj(u) * y).imag @ self.Iz - (np.conj(v) * Ahy).imag @ self.Iw)
             grad[:, nx:] = -2.0 * (np.conj(u[:, self.zr]) * v[:, self.wr]).imag @ self.Ik
         grad[:, :nx] = grad_x[:, :nx]
@@ -138,8 +138,8 @@ def bfgs_batch(fg, Z0: np.ndarray, maxiter: int = 100, ftol: float = 1e-10) -> n
 
     def direction(new):
         nonlocal P, gp, Hi, lo, hi, a, trials
-        Pn = -np.einsum("kij,kj->ki", Hi, Gr)
-        gn = np.einsum("ki,ki->k", Gr, Pn)
+        Pn = -(Hi @ Gr[:, :, None])[:, :, 0]
+        gn = np.sum(Gr * Pn, axis=1)
         bad = new & ~(gn < 0.0)  # not a descent direction: restart from steepest descent
         if bad.any():
             Hi = np.where(bad[:, None, None], eye, Hi)
@@ -187,7 +187,7 @@ def bfgs_batch(fg, Z0: np.ndarray, maxiter: int = 100, ftol: float = 1e-10) -> n
             scale = sy / np.maximum(np.einsum("ki,ki->k", Y, Y), 1e-300)
             Hi = np.where(first[:, None, None], eye * scale[:, None, None], Hi)
         rho = np.where(upd, 1.0 / np.where(upd, sy, 1.0), 0.0)  # 0: that problem's H is left as it is
-        Hy = np.einsum("kij,kj->ki", Hi, Y)
+        Hy = (Hi @ Y[:, :, None])[:, :, 0]
         SH = S[:, :, None] * Hy[:, None, :]
         Hi = (Hi - rho[:, None, None] * (SH + SH.transpose(0, 2, 1))
               + (rho * rho * np.einsum("ki,ki->k", Y, Hy) + rho)[:, None, None] * (S[:, :, None] * S[:, None, :]))
