@@ -155,7 +155,10 @@ def dinkelbach(M: np.ndarray, s: BlockStructure, start: Scalings, *, use_g: bool
                 if db.value >= best * (1.0 - rtol):
                     status = "converged (dual certificate)"
                     break
-        if res.lam > -rtol or not improved and box <= BOX_MIN:
+        # |λ*| is the step's predicted relative decrease of β² (exact for the LMI at β_k, in units of the
+        # current P_w), so |λ*| < 2 rtol predicts less than rtol on β: stop. (-rtol cost five more steps of
+        # 1e-8 each, the box shrinking, on a point whose optimal G is at infinity; ±3e-7 to the reference.)
+        if res.lam > -2.0 * rtol or not improved and box <= BOX_MIN:
             if not status.startswith("stalled"):
                 status = "converged"
             break
