@@ -111,90 +111,85 @@ class _Eig:
         return z
 
 
+def _bfgs_run(z, f, g, maxiter: int, ftol: float):
+    """One BFGS minimisation from ``z`` (value ``f``, gradient ``g``) as a coroutine: it yields each trial
+    point and is sent back ``(f, ∇f)`` there; its return value is the minimiser. Written as a coroutine so
+    that :func:`bfgs_batch` can evaluate the trial points of many minimisations in one batched call."""
+    n = z.size
+    Hi = np.eye(n)
+    small = 0
+    for it in range(maxiter):
+        p = -Hi @ g
+        gp = float(g @ p)
+        if not gp < 0.0:
+            Hi = np.eye(n)
+            p, gp = -g, -float(g @ g)
+        if gp > -1e-300:
+            break
+        lo, hi, a = 0.0, np.inf, 1.0
+        if it == 0:
+            a = min(1.0, 1.0 / max(float(np.max(np.abs(g))), 1e-300))
+        for _ in range(40):
+            fn, gn = yield z + a * p
+            if not fn <= f + 1e-4 * a * gp:
+                hi = a
+            elif float(gn @ p) < 0.9 * gp:
+                lo = a
+            else:
+                break
+            a = 0.5 * (lo + hi) if np.isfinite(hi) else 2.0 * a
+        else:
+            if lo > 0.0:  # Armijo holds at lo: take it, then stop (nothing better along p to rounding)
+                fn, gn = yield z + lo * p
+                if fn < f:
+                    z = z + lo * p
+            break
+        sv, yv = a * p, gn - g
+        small = small + 1 if f - fn <= ftol * abs(f) else 0
+        z, f, g = z + sv, fn, gn
+        if small >= 2:
+            break
+        sy = float(sv @ yv)
+        if sy > 1e-300:
+            if it == 0:
+                Hi = np.eye(n) * (sy / float(yv @ yv))
+            rho = 1.0 / sy
+            Hy = Hi @ yv
+            Hi = Hi - rho * (np.outer(sv, Hy) + np.outer(Hy, sv)) + (rho * rho * float(yv @ Hy) + rho) * np.outer(sv, sv)
+    return z
+
+
 def bfgs_batch(fg, Z0: np.ndarray, maxiter: int = 100, ftol: float = 1e-10) -> np.ndarray:
     r"""BFGS with a weak Wolfe line search (Armijo ``c₁ = 10⁻⁴``, curvature ``c₂ = 0.9``, bracketing by
     bisection and doubling), as Lewis and Overton use it on nonsmooth eigenvalue functions: it converges
     on the kinks where ``λ_max`` is multiple, where a strong Wolfe search stalls.
 
     Runs N independent minimisations in lockstep: ``fg(idx, Z)`` returns ``(f, ∇f)`` of problems ``idx`` at
-    the rows of ``Z``, so one call evaluates every problem still running (one batched eigensolver call for a
-    whole frequency sweep instead of one small call per point). Each problem stops after ``maxiter``
-    iterations, when a step lowers ``f`` by less than ``ftol·|f|`` twice in a row, or when its line search
-    cannot find a Wolfe point in 40 trials (the kink is resolved to rounding; the best Armijo point found is
-    kept). Written out because scipy's ``minimize`` costs more in overhead than the eigenvalue problems.
+    the rows of ``Z``, so one call evaluates the trial points of every problem still running (one batched
+    eigensolver call for a whole frequency sweep instead of one small call per point). Each problem stops
+    after ``maxiter`` iterations, when a step lowers ``f`` by less than ``ftol·|f|`` twice in a row, or when
+    its line search cannot find a Wolfe point in 40 trials (the kink is resolved to rounding; the last
+    Armijo point is kept). Written out because scipy's ``minimize`` costs more in overhead than the
+    eigenvalue problems it would drive.
     """
     Z = np.array(Z0, float, copy=True)
-    N, n = Z.shape
-    F, Gr = fg(np.arange(N), Z)
-    F, Gr = np.array(F, float), np.array(Gr, float)
-    eye = np.eye(n)
-    Hi = np.repeat(eye[None], N, axis=0)
-    P, gp = np.zeros((N, n)), np.zeros(N)
-    lo, hi, a = np.zeros(N), np.full(N, np.inf), np.ones(N)
-    trials, its, small = np.zeros(N, int), np.zeros(N, int), np.zeros(N, int)
-    done = np.zeros(N, bool)
-    Zlo, Flo = Z.copy(), F.copy()  # the last Armijo point of each line search (its fallback)
-    # Bookkeeping runs on whole arrays under masks: cheaper than gathering the running subset each time.
-
-    def direction(new):
-        nonlocal P, gp, Hi, lo, hi, a, trials
-        Pn = -(Hi @ Gr[:, :, None])[:, :, 0]
-        gn = np.sum(Gr * Pn, axis=1)
-        bad = new & ~(gn < 0.0)  # not a descent direction: restart from steepest descent
-        if bad.any():
-            Hi = np.where(bad[:, None, None], eye, Hi)
-            Pn = np.where(bad[:, None], -Gr, Pn)
-            gn = np.where(bad, -np.einsum("ki,ki->k", Gr, Gr), gn)
-        P, gp = np.where(new[:, None], Pn, P), np.where(new, gn, gp)
-        done[new & ~(gp < -1e-300)] = True
-        lo, hi, trials = np.where(new, 0.0, lo), np.where(new, np.inf, hi), np.where(new, 0, trials)
-        a0 = np.where(its == 0, np.minimum(1.0, 1.0 / np.maximum(np.max(np.abs(Gr), axis=1), 1e-300)), 1.0)
-        a = np.where(new, a0, a)
-
-    direction(np.ones(N, bool))
-    while True:
-        ia = np.flatnonzero(~done)
-        if ia.size == 0:
-            break
-        act = ~done
-        Zt = Z + a[:, None] * P
-        Fn, Gn = np.full(N, np.nan), Gr.copy()
-        Fn[ia], Gn[ia] = fg(ia, Zt[ia])
-        armijo = act & (Fn <= F + 1e-4 * a * gp)  # False for NaN: the step is shrunk
-        ok = armijo & (np.einsum("ki,ki->k", Gn, P) >= 0.9 * gp)
-        longer = armijo & ~ok
-        hi = np.where(act & ~armijo, a, hi)
-        lo, Flo = np.where(longer, a, lo), np.where(longer, Fn, Flo)
-        Zlo = np.where(longer[:, None], Zt, Zlo)
-        rej = act & ~ok
-        a = np.where(rej, np.where(np.isfinite(hi), 0.5 * (lo + hi), 2.0 * a), a)
-        trials = trials + rej
-        stuck = rej & (trials >= 40)
-        if stuck.any():  # Armijo holds at lo: take it, then stop (nothing better along p to rounding)
-            take = stuck & (lo > 0.0) & (Flo < F)
-            Z, F = np.where(take[:, None], Zlo, Z), np.where(take, Flo, F)
-            done |= stuck
-        if not ok.any():
-            continue
-        S = np.where(ok[:, None], Zt - Z, 0.0)
-        Y = np.where(ok[:, None], Gn - Gr, 0.0)
-        small = np.where(ok, np.where(F - Fn <= ftol * np.abs(F), small + 1, 0), small)
-        Z, F, Gr = np.where(ok[:, None], Zt, Z), np.where(ok, Fn, F), np.where(ok[:, None], Gn, Gr)
-        sy = np.einsum("ki,ki->k", S, Y)
-        upd = ok & (sy > 1e-300)
-        first = upd & (its == 0)
-        if first.any():
-            scale = sy / np.maximum(np.einsum("ki,ki->k", Y, Y), 1e-300)
-            Hi = np.where(first[:, None, None], eye * scale[:, None, None], Hi)
-        rho = np.where(upd, 1.0 / np.where(upd, sy, 1.0), 0.0)  # 0: that problem's H is left as it is
-        Hy = (Hi @ Y[:, :, None])[:, :, 0]
-        SH = S[:, :, None] * Hy[:, None, :]
-        Hi = (Hi - rho[:, None, None] * (SH + SH.transpose(0, 2, 1))
-              + (rho * rho * np.einsum("ki,ki->k", Y, Hy) + rho)[:, None, None] * (S[:, :, None] * S[:, None, :]))
-        its = its + ok
-        fin = ok & ((small >= 2) | (its >= maxiter))
-        done |= fin
-        direction(ok & ~fin)
+    F, G = fg(np.arange(len(Z)), Z)
+    runs, pending = {}, {}
+    for i in range(len(Z)):
+        runs[i] = _bfgs_run(Z[i].copy(), float(F[i]), np.array(G[i], float), maxiter, ftol)
+        try:
+            pending[i] = next(runs[i])
+        except StopIteration as stop:
+            Z[i] = stop.value
+    while pending:
+        idx = np.fromiter(pending, int, len(pending))
+        Fn, Gn = fg(idx, np.array([pending[i] for i in idx]))
+        for j, i in enumerate(idx):
+            try:
+                pending[i] = runs[i].send((float(Fn[j]), Gn[j]))
+            except StopIteration as stop:
+                Z[i] = stop.value
+                del pending[i]
     return Z
 
 
