@@ -70,8 +70,11 @@ def _psd_part(X: np.ndarray) -> np.ndarray:
 def _functionals(A: np.ndarray, V: np.ndarray, s: BlockStructure, real: list[int], B: np.ndarray):
     """Coefficients of ``z_i``, ``w_i`` and ``c_k`` as linear functions of ``y`` (``Y = Σ y_j B_j``)."""
     AV = A @ V
-    Zs = np.array([AV[s.z_slice(i)].conj().T @ AV[s.z_slice(i)] for i in range(len(s))])
-    Ws = np.array([V[s.w_slice(i)].conj().T @ V[s.w_slice(i)] for i in range(len(s))])
+    n, k = len(s), V.shape[1]
+    # Σ over a block's rows of the outer products conj(v_r) v_rᵀ: one indicator product per side
+    Zs = (np.eye(n)[s.z_block].T @ (AV.conj()[:, :, None] * AV[:, None, :]).reshape(len(AV), -1))
+    Ws = (np.eye(n)[s.w_block].T @ (V.conj()[:, :, None] * V[:, None, :]).reshape(len(V), -1))
+    Zs, Ws = Zs.reshape(n, k, k), Ws.reshape(n, k, k)
     Cs = []
     for i in real:
         z, w = s.z_slice(i).start, s.w_slice(i).start
@@ -206,9 +209,10 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
     if not np.isfinite(tr) or tr <= 0:
         return None
     W = W / tr
-    Z = M @ W @ M.conj().T
-    z = np.array([np.real(np.trace(Z[s.z_slice(i), s.z_slice(i)])) for i in range(len(s))])
-    w = np.array([np.real(np.trace(W[s.w_slice(i), s.w_slice(i)])) for i in range(len(s))])
+    n = len(s)
+    # traces of the diagonal blocks of M W Mᴴ and of W
+    z = np.bincount(s.z_block, np.real(np.sum((M @ W) * M.conj(), axis=1)), minlength=n)
+    w = np.bincount(s.w_block, np.real(np.diag(W)), minlength=n)
     res = 0.0
     for i, b in enumerate(s.blocks):
         if b.is_real:

@@ -202,6 +202,16 @@ class BlockStructure:
     def _w_offsets(self) -> np.ndarray:
         return np.concatenate([[0], np.cumsum([b.rows for b in self.blocks])]).astype(int)
 
+    @cached_property
+    def z_block(self) -> np.ndarray:
+        """For each row of M, the block that reads it (p,): per-block sums are ``bincount``s over it."""
+        return np.repeat(np.arange(len(self.blocks)), [b.cols for b in self.blocks])
+
+    @cached_property
+    def w_block(self) -> np.ndarray:
+        """For each column of M, the block that drives it (m,)."""
+        return np.repeat(np.arange(len(self.blocks)), [b.rows for b in self.blocks])
+
     def z_slice(self, i: int) -> slice:
         """Rows of M that block i reads (Δ_i's columns)."""
         return slice(int(self._z_offsets[i]), int(self._z_offsets[i + 1]))

@@ -94,3 +94,60 @@ def test_bfgs_minimises_a_convex_quadratic_and_a_kink(rng):
         return 1 + abs(x[0]) + 2 * abs(x[1] - 1), np.array([np.sign(x[0]), 2 * np.sign(x[1] - 1)])
     z = bfgs(f, np.array([2.0, -3.0]), maxiter=200)
     assert f(z)[0] == pytest.approx(1.0, abs=1e-4)
+
+
+def test_lockstep_bfgs_is_each_problem_alone(rng):
+    """bfgs_batch couples nothing: every problem ends exactly where it ends when minimised by itself."""
+    from mubounds.smooth import bfgs_batch
+
+    Qs = [np.diag(rng.uniform(0.5, 5.0, 3)) for _ in range(4)]
+    shifts = rng.standard_normal((4, 3))
+
+    def one(k):
+        # a kinked convex function: quadratic plus |x_0 − c|, different per problem
+        return lambda x: (0.5 * (x - shifts[k]) @ Qs[k] @ (x - shifts[k]) + abs(x[0] - 0.3 * k),
+                          Qs[k] @ (x - shifts[k]) + np.r_[np.sign(x[0] - 0.3 * k), 0.0, 0.0])
+
+    def batched(idx, Z):
+        out = [one(k)(z) for k, z in zip(idx, Z)]
+        return np.array([f for f, _ in out]), np.array([g for _, g in out])
+
+    Z0 = rng.standard_normal((4, 3))
+    together = bfgs_batch(batched, Z0, maxiter=150)
+    for k in range(4):
+        assert np.array_equal(together[k], bfgs(one(k), Z0[k], maxiter=150))
+
+
+def test_batched_osborne_balances_every_matrix(rng):
+    from mubounds.balancing import _regularised, block_norm_matrix, osborne_d
+
+    s = as_structure([[1, 1]] * 3 + [[2, 2]])
+    Ms = np.array([crandn(rng, s.p, s.m) for _ in range(5)])
+    N = block_norm_matrix(Ms, s)
+    assert np.allclose(N[2], block_norm_matrix(Ms[2], s))
+    d, _ = osborne_d(N)
+    for Nk, dk in zip(N, d):
+        B = (dk[:, None] * _regularised(Nk) / dk[None, :]) ** 2
+        np.fill_diagonal(B, 0.0)
+        assert np.allclose(B.sum(axis=0), B.sum(axis=1), rtol=1e-4)  # balanced: rows = columns
+
+
+def test_joint_certificates_are_valid_and_match_single_ones(rng):
+    from mubounds.balancing import osborne_scalings
+    from mubounds.certificate import bound_from_scalings
+    from mubounds.duality import certify_gap, certify_gaps
+    from mubounds.smooth import smooth_scalings
+
+    blk = [[1, 1]] * 6
+    s = as_structure(blk)
+    Ms = np.array([crandn(rng, 6, 6) for _ in range(6)])
+    sc = smooth_scalings(Ms, s, osborne_scalings(Ms, s)[0], use_g=False)
+    betas = [bound_from_scalings(M, x) for M, x in zip(Ms, sc)]
+    joint = certify_gaps(Ms, s, sc, betas, 1e-6)
+    for M, x, b, db in zip(Ms, sc, betas, joint):
+        ref = mu_upper(M, blk, fast=False, rtol=1e-9).value
+        single = certify_gap(M, s, x, b, 1e-6)
+        assert (db is None) == (single is None)
+        if db is not None:
+            assert b * (1 - 1e-6) <= db.value <= ref * (1 + 1e-9)  # certifies, and is a true lower bound
+            assert dual_value(M, s, db.W).value == pytest.approx(db.value, rel=1e-12)
