@@ -64,7 +64,11 @@ def _run(Ms, blk, repeats, methods=METHODS):
             vals[name] = np.asarray(f(Ms, blk), float)
             times[name] = min(times[name], (time.perf_counter() - t) / len(Ms))
     best = np.min(np.array(list(vals.values())), axis=0)
-    return times, {k: v / best for k, v in vals.items()}
+    return times, {k: v / best for k, v in vals.items()}, vals
+
+
+def _goal(label: str, measured: float, goal: float, unit: str = "× AB13MD") -> None:
+    print(f"  goal {label}: {measured:.3g} {unit} (goal ≤ {goal:g}): {'met' if measured <= goal else 'NOT met'}")
 
 
 def _table(title, times, ratios, ref="ab13md"):
@@ -91,25 +95,34 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(2026)
     n_rand = 8 if args.quick else 30
     Ms = rng.standard_normal((n_rand, 9, 9)) + 1j * rng.standard_normal((n_rand, 9, 9))
-    t, r = _run(Ms, [[1, 1]] * 9, args.repeats)
+    t, r, _ = _run(Ms, [[1, 1]] * 9, args.repeats)
     _table(f"{n_rand} random 9×9 complex matrices, 9 complex scalar blocks", t, r)
+    _goal("9 complex scalars", t["lmi (fast path)"] / t["ab13md"], 0.25)
 
     H, G = shuttle_stack(10 if args.quick else 40)
     blk = [[-1, 0]] * 9 + [[6, 9]]
-    t, r = _run(G, blk, args.repeats)
+    t, r, v = _run(G, blk, args.repeats)
     _table(f"shuttle 18×15 robust performance (k_h), {len(G)}-point sweep, 9 real + 6×9 full", t, r)
+    _goal("18×15 mixed sweep", t["lmi (fast path)"] / t["ab13md"], 0.15)
+    excess = v["lmi (fast path)"] / v["ab13md"] - 1.0
+    steps = sum(p.iterations for p in mu_upper(G, blk).points) / len(G)
+    print(f"  fast path bound ≤ AB13MD's at {int(np.sum(excess <= 0))}/{len(G)} points, ≤ AB13MD·(1 + 1e-6) at "
+          f"{int(np.sum(excess <= 1e-6))}/{len(G)} (largest excess {max(float(excess.max()), 0.0):.1e}: ours carries "
+          f"the rounding allowance of its certificate); {steps:.2f} Clarabel LMI solves per point")
 
     print("\nscaling with the number of complex scalar blocks (fast path vs AB13MD)")
     for n in (9, 18, 36):
         Ms = rng.standard_normal((5, n, n)) + 1j * rng.standard_normal((5, n, n))
-        t, r = _run(Ms, [[1, 1]] * n, 1, {k: METHODS[k] for k in ("osborne", "ab13md", "lmi (fast path)")})
+        t, r, _ = _run(Ms, [[1, 1]] * n, 1, {k: METHODS[k] for k in ("osborne", "ab13md", "lmi (fast path)")})
         print(f"  n = {n:2d}: " + ", ".join(f"{k} {1e3 * v:.1f} ms" for k, v in t.items()))
 
     w = np.logspace(-2, 3, 200)
     t0 = time.perf_counter()
     res = mu_sweep(H, blk, w, lower=True, refine=True)
-    print(f"\n200-point shuttle RP sweep with peak refinement and lower bounds: {time.perf_counter() - t0:.2f} s "
+    el = time.perf_counter() - t0
+    print(f"\n200-point shuttle RP sweep with peak refinement and lower bounds: {el:.2f} s "
           f"(peak {res.peak:.4f} at {res.peak_omega:.3g} rad/s, lower {res.peak_lower:.4f})")
+    _goal("200-point sweep", el, 3.0, "s")
     t0 = time.perf_counter()
     mu_lower(G, blk)
     print(f"lower bounds alone: {1e3 * (time.perf_counter() - t0) / len(G):.1f} ms/point")

@@ -20,7 +20,8 @@ import os
 import sys
 import time
 import warnings
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+import contextlib
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -148,6 +149,10 @@ def add_common_arguments(p: argparse.ArgumentParser, *, points_default: int = 10
                         "(default); sweep: tasks one after another, each mu_sweep on its own process pool; "
                         "serial: one process")
     p.add_argument("--workers", type=int, default=2, help="processes for --parallel jobs (default 2)")
+    p.add_argument("--dask", metavar="ADDRESS", default=None,
+                   help="run the tasks on a Dask distributed cluster instead: a scheduler address "
+                        "(tcp://host:8786) or 'local' (a LocalCluster of --workers processes here); "
+                        "needs the dask extra (pip install -e '.[dask]')")
     p.add_argument("--bars", action="store_true",
                    help="mu_sweep progress bars also inside pool workers (they interleave)")
     p.add_argument("--quiet", action="store_true", help="no mu_sweep progress bars")
@@ -357,14 +362,39 @@ def _summary_line(res: dict) -> str:
     return res.get("line", "done")
 
 
+@contextlib.contextmanager
+def task_executor(address: str | None, workers: int = 2):
+    """The executor ``--dask`` asks for: ``None`` without it; else a ``dask.distributed`` client's
+    ``get_executor()`` on the scheduler at ``address``, or on a LocalCluster of ``workers`` single-threaded
+    processes for ``"local"`` (closed on exit). Any ``concurrent.futures.Executor`` works the same way."""
+    if not address:
+        yield None
+        return
+    try:
+        import distributed
+    except ImportError:
+        raise SystemExit("--dask needs dask.distributed: pip install -e '.[dask]'") from None
+    with contextlib.ExitStack() as stack:
+        if address == "local":
+            target = stack.enter_context(distributed.LocalCluster(
+                n_workers=max(1, workers), threads_per_worker=1, processes=True, dashboard_address=None))
+        else:
+            target = address
+        client = stack.enter_context(distributed.Client(target))
+        log(f"dask: {client}")
+        yield client.get_executor()
+
+
 def run_tasks(tasks: list[Task], settings: Settings, *, parallel: str = "jobs", workers: int = 2,
-              followup=None) -> dict:
+              followup=None, executor: Executor | None = None) -> dict:
     """Run ``tasks``; returns ``{(analysis, case, controller): result}``.
 
-    ``parallel="jobs"``: a process pool (fork) of ``workers`` over the tasks, biggest first;
+    ``executor``: any ``concurrent.futures.Executor`` (e.g. a Dask cluster's, :func:`task_executor`) runs
+    the tasks, biggest first; otherwise ``parallel="jobs"``: a process pool (fork) of ``workers``;
     ``"sweep"``/``"serial"``: one after another in this process (``settings.sweep_executor`` says whether
     each mu_sweep uses its own pool). ``followup(task, result) -> list[Task]`` may add tasks when one
-    finishes (the time responses wait for the worst-case perturbation of their wcperf task).
+    finishes (the time responses wait for the worst-case perturbation of their wcperf task). Results do not
+    depend on where the tasks run.
     """
     results: dict = {}
     order = {"rp": 0, "wcperf": 1, "rs_real": 2, "rs_complex": 3, "np": 4, "step": 5}
@@ -380,17 +410,23 @@ def run_tasks(tasks: list[Task], settings: Settings, *, parallel: str = "jobs", 
         total[0] += len(new)
         return new
 
-    if parallel == "jobs" and workers > 1 and len(pending) > 1:
+    def on_pool(pool, where):
+        futs = {pool.submit(run_task, task, settings): task for task in pending}
+        log(f"queued {len(pending)} tasks on {where} (more follow as wcperf tasks finish)")
+        while futs:
+            done, _ = wait(list(futs), return_when=FIRST_COMPLETED)
+            for f in done:
+                task = futs.pop(f)
+                for nt in finished(task, f.result()):
+                    futs[pool.submit(run_task, nt, settings)] = nt
+
+    if executor is not None:
+        on_pool(executor, type(executor).__name__)
+        parallel = type(executor).__name__
+    elif parallel == "jobs" and workers > 1 and len(pending) > 1:
         ctx = multiprocessing.get_context("fork")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futs = {pool.submit(run_task, task, settings): task for task in pending}
-            log(f"queued {len(pending)} tasks on {workers} worker processes (more follow as wcperf tasks finish)")
-            while futs:
-                done, _ = wait(list(futs), return_when=FIRST_COMPLETED)
-                for f in done:
-                    task = futs.pop(f)
-                    for nt in finished(task, f.result()):
-                        futs[pool.submit(run_task, nt, settings)] = nt
+            on_pool(pool, f"{workers} worker processes")
     else:
         queue = list(pending)
         while queue:
@@ -485,7 +521,9 @@ def analysis_main(analysis: str, argv=None, *, description: str = "") -> int:
             for case in args.cases:
                 if (case, RESYNTH) not in aliases:
                     tasks.append(Task("step", case, RESYNTH))
-    results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers, followup=followup)
+    with task_executor(args.dask, args.workers) as ex:
+        results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers, followup=followup,
+                            executor=ex)
     apply_aliases(results, aliases)
     report_errors(results)
     calls = [(write_outputs, (a, case, by_case(results, a)[case], Path(args.out), settings))

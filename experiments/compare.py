@@ -35,8 +35,8 @@ import numpy as np
 from . import plots
 from .common import (ANALYSES, CASE_NAMES, MU_ANALYSES, RESYNTH, RESYNTH_ANALYSES, T0, Task, add_common_arguments,
                      apply_aliases, available_controllers, by_case, controller_order, finite, log, num,
-                     parallel_calls, plan, report_errors, run_tasks, settings_from_args, step_followup, write_json,
-                     write_outputs)
+                     parallel_calls, plan, report_errors, run_tasks, settings_from_args, step_followup, task_executor,
+                     write_json, write_outputs)
 from .metrics import REF, compare as compare_metrics, curve
 
 ALL_ANALYSES = ("np", "rs_complex", "rs_real", "rp", "wcperf", "step")
@@ -246,8 +246,9 @@ def run(args) -> dict:
     if not args.no_resynth and not args.resynth_wcperf:
         tasks += [Task("step", c, RESYNTH) for c in args.cases if (c, RESYNTH) not in aliases]
     t = time.perf_counter()
-    results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers,
-                        followup=step_followup(aliases))
+    with task_executor(args.dask, args.workers) as ex:
+        results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers,
+                            followup=step_followup(aliases), executor=ex)
     compute_seconds = time.perf_counter() - t
     apply_aliases(results, aliases)
     errors = report_errors(results)
@@ -257,7 +258,7 @@ def run(args) -> dict:
     log(f"per-case JSON and figures written under {out}/<case>/")
     cpu = sum(r.get("elapsed", 0.0) for r in results.values() if not r.get("alias_of"))
     return {"compute_seconds": compute_seconds, "task_seconds_total": cpu, "tasks": len(results),
-            "errors": errors, "parallel": args.parallel, "workers": args.workers,
+            "errors": errors, "parallel": f"dask {args.dask}" if args.dask else args.parallel, "workers": args.workers,
             "controllers_missing": [n for n in args.controllers if n not in controllers],
             "aliases": {f"{c}/{n}": s for (c, n), s in aliases.items()}, "settings": settings.as_dict()}
 

@@ -1,8 +1,12 @@
 r"""Public entry points :func:`mu_upper` and :func:`mu_lower`.
 
 Both take one p×m matrix or an (nw, p, m) stack of frequency points and a block structure (μ-Tools rows or
-:class:`~mubounds.structure.BlockStructure`). For a stack every point is warm-started from its neighbour
-and the result is a :class:`~mubounds.results.BoundStack` whose ``value`` is the array of bounds.
+:class:`~mubounds.structure.BlockStructure`); for a stack the result is a
+:class:`~mubounds.results.BoundStack` whose ``value`` is the array of bounds. ``mu_upper`` computes what can
+be computed for the whole stack at once in lockstep (Osborne balancing, the BFGS warm start with one batched
+eigensolver call per iteration, the dual certificates in one joint Clarabel solve), then finishes each
+point on its own, the neighbour's scalings kept as a certified candidate; ``mu_lower`` starts each point
+from its neighbour's Δ.
 """
 
 from __future__ import annotations

@@ -96,3 +96,21 @@ def test_jsonable_strict():
     assert j == {"a": "inf", "b": None, "c": [1.0, "-inf"], "d": [0, 1, 2]}
     json.dumps(j, allow_nan=False)
     assert common.finite(float("inf")) == common.LARGE and common.finite(float("nan"), 0.0) == 0.0
+
+
+def test_tasks_on_a_dask_cluster_match_the_serial_run():
+    """The study's tasks run on any executor; on a Dask LocalCluster the numbers are the serial ones."""
+    distributed = pytest.importorskip("distributed")
+    settings = common.Settings(points=8, refine=False, grid_steps=1, progress=False)
+    tasks = [common.Task("np", "original", "k_h"), common.Task("rs_complex", "no_delay", "k_h")]
+    serial = common.run_tasks(tasks, settings, parallel="serial")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        on_dask = common.run_tasks(tasks, settings, executor=client.get_executor())
+    assert on_dask.keys() == serial.keys()
+    for key, res in serial.items():
+        assert "error" not in res and "error" not in on_dask[key]
+        assert on_dask[key]["pid"] != res["pid"]  # really computed elsewhere
+        for field in ("upper", "lower", "omega"):
+            if field in res:
+                assert on_dask[key][field] == res[field], (key, field)
