@@ -246,8 +246,18 @@ def certify_gap(M: np.ndarray, s: BlockStructure, sc: Scalings, beta: float, rto
 
 
 def certify_gaps(Ms, s: BlockStructure, scs, betas, rtol: float, ranks=(4, 8, 12, 16)) -> list[DualBound | None]:
-    """:func:`certify_gap` for many points: the first eigenspace dimension for all of them in one joint
-    solve (:func:`dual_bounds`), the larger ones point by point for those it did not certify."""
-    first = dual_bounds(Ms, s, scs, betas, ranks[0], 0.5 * rtol)
-    return [db if _certifies(db, b, rtol) else (certify_gap(M, s, sc, b, rtol, ranks[1:]) if ranks[1:] else None)
-            for M, sc, b, db in zip(Ms, scs, betas, first)]
+    """:func:`certify_gap` for many points: each eigenspace dimension in turn for all points it has not
+    certified yet, in one joint solve (:func:`dual_bounds`). The smallest dimensions come first: a tiny
+    PSD cone costs Clarabel much less per iteration, and the top eigenvalue's multiplicity is usually 2–3."""
+    out: list[DualBound | None] = [None] * len(Ms)
+    todo = list(range(len(Ms)))
+    for k in dict.fromkeys(min(r, s.m) for r in ranks):
+        if not todo:
+            break
+        got = dual_bounds([Ms[i] for i in todo], s, [scs[i] for i in todo], [betas[i] for i in todo], k,
+                          0.5 * rtol)  # aim inside the tolerance: Y is rounded after
+        for i, db in zip(todo, got):
+            if _certifies(db, betas[i], rtol):
+                out[i] = db
+        todo = [i for i in todo if out[i] is None]
+    return out
