@@ -107,8 +107,8 @@ def main(argv=None) -> int:
     excess = v["lmi (fast path)"] / v["ab13md"] - 1.0
     steps = sum(p.iterations for p in mu_upper(G, blk).points) / len(G)
     print(f"  fast path bound ≤ AB13MD's at {int(np.sum(excess <= 0))}/{len(G)} points, ≤ AB13MD·(1 + 1e-6) at "
-          f"{int(np.sum(excess <= 1e-6))}/{len(G)} (largest excess {max(float(excess.max()), 0.0):.1e}: ours carries "
-          f"the rounding allowance of its certificate); {steps:.2f} Clarabel LMI solves per point")
+          f"{int(np.sum(excess <= 1e-6))}/{len(G)} (largest excess {max(float(excess.max()), 0.0):.1e}: the fast path "
+          f"stops within rtol = 1e-6 of the LMI optimum); {steps:.2f} Clarabel LMI solves per point")
 
     print("\nscaling with the number of complex scalar blocks (fast path vs AB13MD)")
     for n in (9, 18, 36):
