@@ -18,7 +18,7 @@ import numpy as np
 
 from .balancing import osborne_scalings, perron_bound
 from .certificate import Scalings, bound_from_scalings, check_upper_certificate, identity_scalings
-from .duality import certify_gaps, supports as dual_supports
+from .duality import DualBound, certify_gaps, supports as dual_supports
 from .errors import MuInputError, MuSolverWarning
 from .lmi import LmiOutcome, dinkelbach
 from .smooth import smooth_scalings
@@ -45,7 +45,7 @@ class _Prepared:
     sweeps: int
     start: Scalings | None = None  # best of Osborne and BFGS (D, then D,G)
     d_only: Scalings | None = None  # the BFGS D-only minimiser (the mixed iteration's fallback start)
-    cert: object = None  # a dual certificate of ``start`` (complex structures), or None
+    cert: DualBound | None = None  # a dual certificate of ``start`` (complex structures)
 
 
 def _prepare(data: np.ndarray, s: BlockStructure, method: str, fast: bool, rtol: float,
@@ -70,8 +70,9 @@ def _prepare(data: np.ndarray, s: BlockStructure, method: str, fast: bool, rtol:
     start, bst = list(sc_os), list(b_os)
     if first_start is not None and live[0] == 0:
         w = _rescale(first_start, 1.0 / nrm[0])
-        if bound_from_scalings(Mn[0], w) < bst[0]:
-            start[0], bst[0] = w, bound_from_scalings(Mn[0], w)
+        bw = bound_from_scalings(Mn[0], w)
+        if bw < bst[0]:
+            start[0], bst[0] = w, bw
     # BFGS on the eigenvalue form gets close to the optimum in milliseconds; the SDP steps polish.
     # With real blocks: D first (a convex problem), then D and G from there.
     d_only = start

@@ -34,11 +34,9 @@ class _Eig:
     def __init__(self, M: np.ndarray, s: BlockStructure, use_g: bool):
         self.M, self.s = M, s
         self.n = len(s)
-        self.z_of = np.concatenate([[i] * b.cols for i, b in enumerate(s.blocks)]).astype(int)
-        self.w_of = np.concatenate([[i] * b.rows for i, b in enumerate(s.blocks)]).astype(int)
+        self.z_of, self.w_of = s.z_block, s.w_block
         # per-block sums as products with 0/1 indicator matrices (one matmul for the whole stack)
-        self.Iz = (self.z_of[:, None] == np.arange(self.n)[None, :]).astype(float)
-        self.Iw = (self.w_of[:, None] == np.arange(self.n)[None, :]).astype(float)
+        self.Iz, self.Iw = np.eye(self.n)[s.z_block], np.eye(self.n)[s.w_block]
         # real blocks get a scalar g̃_i (times I for a repeated one): the (z, w) places of those diagonals
         self.real = [i for i, b in enumerate(s.blocks) if b.is_real] if use_g else []
         zr, wr, kr = [], [], []
