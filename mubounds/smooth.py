@@ -63,14 +63,16 @@ class _Eig:
         # the line search may try wild steps: keep e^x finite (the optimum is far inside this range)
         x[:, :nx] = np.clip(Z[:, :nx], -40.0, 40.0)
         dz, dw = np.exp(x[:, self.z_of]), np.exp(x[:, self.w_of])
-        A = (dz[:, :, None] * M) / dw[:, None, :]
+        A = M * (dz[:, :, None] / dw[:, None, :])
         Ah = A.conj().transpose(0, 2, 1)
         H = Ah @ A
         if self.real:
             gt = Z[:, nx:][:, self.kr]  # g̃ at each real (z, w) place
-            X = np.zeros_like(H)
-            X[:, :, self.wr] = Ah[:, :, self.zr] * gt[:, None, :]  # Aᴴ G̃: G̃ is nonzero only there
-            H = H + 1j * (X - X.conj().transpose(0, 2, 1))
+            # + j(Aᴴ G̃ − G̃ᴴ A): G̃ is nonzero only at the real blocks' (z, w) places, so Aᴴ G̃ has only
+            # the columns w, (Aᴴ)_{:, z} g̃; added in place (and its conjugate transpose) without forming G̃.
+            Xw = 1j * Ah[:, :, self.zr] * gt[:, None, :]
+            H[:, :, self.wr] += Xw
+            H[:, self.wr, :] += Xw.conj().transpose(0, 2, 1)
         w, V = np.linalg.eigh(H)
         lam, v = w[:, -1], V[:, :, -1]
         u = (A @ v[:, :, None])[:, :, 0]
