@@ -55,10 +55,11 @@ def osborne_d(N: np.ndarray, sweeps: int = 50, tol: float = 1e-6) -> tuple[np.nd
         worst = 0.0
         for i in range(n):
             # squared row/column norms of D N D^{-1} at i, off the diagonal
-            r = np.einsum("kj,kj->k", A[:, i, :], (d[:, i, None] / d) ** 2)
-            c = np.einsum("kj,kj->k", A[:, :, i], (d / d[:, i, None]) ** 2)
-            good = (r > 0) & (c > 0)
-            f = np.where(good, (np.where(good, c, 1.0) / np.where(good, r, 1.0)) ** 0.25, 1.0)
+            q = (d[:, i, None] / d) ** 2
+            r = np.sum(A[:, i, :] * q, axis=1)
+            c = np.sum(A[:, :, i] / q, axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f = np.where((r > 0) & (c > 0), (c / r) ** 0.25, 1.0)
             worst = max(worst, float(np.max(np.abs(f - 1.0))))
             d[:, i] *= f
         if worst < tol:

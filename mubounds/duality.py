@@ -152,8 +152,12 @@ def _solve(q, A, b, cones):
     import clarabel
 
     nv = len(q)
+    A = sp.csc_matrix(A)
+    # Stored zeros must go: with them in A (scipy's block_diag of dense blocks keeps every zero) Clarabel
+    # 0.11 returned wrong solutions here (certificate gaps 0.3-0.7 instead of 3e-7), without an error.
+    A.eliminate_zeros()
     try:
-        sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, sp.csc_matrix(A), b, cones,
+        sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, A, b, cones,
                                      _clarabel_settings(1e-8)).solve()
     except BaseException as exc:  # noqa: BLE001 - Clarabel's Rust panic is a BaseException
         _reraise_control_flow(exc)
@@ -186,7 +190,7 @@ def dual_bounds(Ms, s: BlockStructure, scs, betas, k: int, rtol: float = 1e-6) -
     if not live:
         return out
     x = _solve(np.concatenate([probs[i][0] for i in live]),
-               sp.block_diag([sp.csr_matrix(probs[i][1]) for i in live], format="csc"),
+               sp.block_diag([probs[i][1] for i in live], format="csc") if len(live) > 1 else probs[live[0]][1],
                np.concatenate([probs[i][2] for i in live]), [c for i in live for c in probs[i][3]])
     if x is None:
         return out
