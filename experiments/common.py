@@ -380,7 +380,10 @@ def task_executor(address: str | None, workers: int = 2):
                 n_workers=max(1, workers), threads_per_worker=1, processes=True, dashboard_address=None))
         else:
             target = address
-        client = stack.enter_context(distributed.Client(target))
+        try:
+            client = stack.enter_context(distributed.Client(target, timeout=20))
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SystemExit(f"--dask {address}: cannot reach a Dask scheduler there ({exc})") from None
         log(f"dask: {client}")
         yield client.get_executor()
 
