@@ -40,7 +40,6 @@ class _Prepared:
     """What the whole stack computes in lockstep before each point's own iteration (all at unit σ̄)."""
 
     nrm: float
-    b_os: float
     sc_os: Scalings
     sweeps: int
     start: Scalings | None = None  # best of Osborne and BFGS (D, then D,G)
@@ -56,18 +55,17 @@ def _prepare(data: np.ndarray, s: BlockStructure, method: str, fast: bool, rtol:
     joint Clarabel solve for the certificates (:func:`~mubounds.duality.certify_gaps`)."""
     nrm = np.linalg.norm(data, 2, axis=(1, 2))
     live = np.flatnonzero(nrm > 0)
-    out: list[_Prepared | None] = [_Prepared(0.0, 0.0, identity_scalings(s, real_g=s.has_real), 0)
+    out: list[_Prepared | None] = [_Prepared(0.0, identity_scalings(s, real_g=s.has_real), 0)
                                    if v == 0 else None for v in nrm]
     if live.size == 0:
         return out
     Mn = data[live] / nrm[live][:, None, None]  # μ is homogeneous: work at unit σ̄ for solver conditioning
     sc_os, sweeps = osborne_scalings(Mn, s)
-    b_os = [bound_from_scalings(M, sc) for M, sc in zip(Mn, sc_os)]
     if method != "lmi" or not fast:
         for j, i in enumerate(live):
-            out[i] = _Prepared(float(nrm[i]), b_os[j], sc_os[j], sweeps)
+            out[i] = _Prepared(float(nrm[i]), sc_os[j], sweeps)
         return out
-    start, bst = list(sc_os), list(b_os)
+    start, bst = list(sc_os), [bound_from_scalings(M, sc) for M, sc in zip(Mn, sc_os)]
     if first_start is not None and live[0] == 0:
         w = _rescale(first_start, 1.0 / nrm[0])
         bw = bound_from_scalings(Mn[0], w)
@@ -90,7 +88,7 @@ def _prepare(data: np.ndarray, s: BlockStructure, method: str, fast: bool, rtol:
         # top eigenspace (one tiny SDP per point, all in one solve) proves it, and no full-size SDP is needed.
         certs = certify_gaps(Mn, s, start, bst, rtol)
     for j, i in enumerate(live):
-        out[i] = _Prepared(float(nrm[i]), b_os[j], sc_os[j], sweeps, start[j], d_only[j], certs[j])
+        out[i] = _Prepared(float(nrm[i]), sc_os[j], sweeps, start[j], d_only[j], certs[j])
     return out
 
 
@@ -100,7 +98,7 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
     if nrm == 0.0:
         return UpperBound(0.0, prep.sc_os, method, s, M, True, None, 0, "zero matrix")
     Mn = M / nrm
-    b_os, sc_os = prep.b_os, prep.sc_os
+    sc_os = prep.sc_os
     fallback, status, iters, used, dual_w = None, "", prep.sweeps, method, None
     if method == "osborne":
         sc = sc_os

@@ -91,13 +91,6 @@ def scalings_from_d(s: BlockStructure, d: np.ndarray, with_g: bool = False) -> S
     return scalings_from_blocks(s, p, g)
 
 
-def osborne_bound(M: np.ndarray, s: BlockStructure) -> tuple[float, Scalings, int]:
-    """Osborne-balanced bound σ̄(D_z M D_w⁻¹): ``(bound, scalings, sweeps)``."""
-    d, k = osborne_d(block_norm_matrix(M, s))
-    sc = scalings_from_d(s, d, with_g=s.has_real)
-    return bound_from_scalings(M, sc), sc, k
-
-
 def osborne_scalings(Ms: np.ndarray, s: BlockStructure) -> tuple[list[Scalings], int]:
     """Osborne scalings of every matrix of an (N, p, m) stack, balanced together: ``(scalings, sweeps)``."""
     d, k = osborne_d(block_norm_matrix(Ms, s))
