@@ -226,20 +226,6 @@ def available_controllers(names) -> list[str]:
     return have
 
 
-def resynth_is_stored_k_h(case: str) -> bool:
-    """True when the per-case re-synthesis reproduces the stored k_h exactly (the original case): its
-    results are then copied instead of recomputed."""
-    try:
-        K0, info = _stored("k_h")
-    except Exception:  # noqa: BLE001
-        return False
-    if info.get("designed_on", "original") != case:
-        return False
-    K1, _ = _resynth(case)
-    mats = [(np.asarray(getattr(K0, m)), np.asarray(getattr(K1, m))) for m in "ABCD"]
-    return all(a.shape == b.shape and np.allclose(a, b, rtol=0, atol=1e-12) for a, b in mats)
-
-
 def perturbed_stable(sys, delta) -> tuple[bool, float]:
     """Is the closed loop stable with its first 9 channels closed by the real ``diag(delta)``? Returns
     ``(stable, max real part of the poles)``."""
@@ -457,18 +443,14 @@ def write_outputs(analysis: str, case: str, results: dict, out: Path, settings: 
     return module(analysis).write_case(case, results, Path(out), settings)
 
 
-def plan(analyses, cases, controllers, *, resynth: bool = True, resynth_analyses=RESYNTH_ANALYSES):
-    """Tasks for every (analysis, case, controller) plus ``k_h_resynth`` per case for ``resynth_analyses``;
-    returns ``(tasks, aliases)`` where ``aliases[(case, "k_h_resynth")] = "k_h"`` marks a re-synthesis
-    identical to the stored k_h (its results are copied, not recomputed)."""
-    tasks, aliases = [], {}
+def plan(analyses, cases, controllers, *, resynth: bool = True, resynth_analyses=RESYNTH_ANALYSES) -> list:
+    """Tasks for every (analysis, case, controller) plus ``k_h_resynth`` per case for ``resynth_analyses``.
+
+    The re-synthesis is analysed on the original case too: compared with the stored k_h it measures how much
+    the study's numbers move when k_h is regenerated in another environment (LAPACK, BLAS, CPU kernels)."""
+    tasks = []
     for case in cases:
-        names = list(controllers)
-        if resynth:
-            if "k_h" in controllers and resynth_is_stored_k_h(case):
-                aliases[(case, RESYNTH)] = "k_h"
-            else:
-                names.append(RESYNTH)
+        names = list(controllers) + ([RESYNTH] if resynth else [])
         for a in analyses:
             if a == "step":
                 continue  # added by the caller (they depend on wcperf)
@@ -476,16 +458,7 @@ def plan(analyses, cases, controllers, *, resynth: bool = True, resynth_analyses
                 if n == RESYNTH and a not in resynth_analyses:
                     continue
                 tasks.append(Task(a, case, n))
-    return tasks, aliases
-
-
-def apply_aliases(results: dict, aliases: dict) -> None:
-    for (case, name), src in aliases.items():
-        for (a, c, n), res in list(results.items()):
-            if c == case and n == src:
-                r = dict(res)
-                r.update(controller=name, alias_of=src, elapsed=0.0)
-                results[(a, case, name)] = r
+    return tasks
 
 
 def by_case(results: dict, analysis: str) -> dict:
@@ -516,18 +489,15 @@ def analysis_main(analysis: str, argv=None, *, description: str = "") -> int:
     log(f"{analysis}: cases {', '.join(args.cases)}; controllers {', '.join(controllers) or 'none'}"
         f"{'' if args.no_resynth else ' + ' + RESYNTH}; {settings.points} points")
     want = ("wcperf", "step") if analysis == "step" else (analysis,)
-    tasks, aliases = plan(want, args.cases, controllers, resynth=not args.no_resynth)
+    tasks = plan(want, args.cases, controllers, resynth=not args.no_resynth)
     followup = None
     if analysis == "step":
-        followup = step_followup(aliases)
+        followup = step_followup
         if not args.no_resynth:
-            for case in args.cases:
-                if (case, RESYNTH) not in aliases:
-                    tasks.append(Task("step", case, RESYNTH))
+            tasks += [Task("step", case, RESYNTH) for case in args.cases]
     with task_executor(args.dask, args.workers) as ex:
         results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers, followup=followup,
                             executor=ex)
-    apply_aliases(results, aliases)
     report_errors(results)
     calls = [(write_outputs, (a, case, by_case(results, a)[case], Path(args.out), settings))
              for case in args.cases for a in want if by_case(results, a).get(case)]
@@ -537,15 +507,13 @@ def analysis_main(analysis: str, argv=None, *, description: str = "") -> int:
     return 0
 
 
-def step_followup(aliases):
+def step_followup(task, res) -> list:
     """Follow-up rule: when a wcperf task finishes, run the step responses with its worst-case δ."""
-    def followup(task, res):
-        if task.analysis != "wcperf":
-            return []
-        wd = None if "error" in res else {"worst_delta": res.get("worst_delta"),
-                                          "alpha_max": res.get("alpha", [1.0])[-1]}
-        return [Task("step", task.case, task.controller, extra={"wcperf": wd})]
-    return followup
+    if task.analysis != "wcperf":
+        return []
+    wd = None if "error" in res else {"worst_delta": res.get("worst_delta"),
+                                      "alpha_max": res.get("alpha", [1.0])[-1]}
+    return [Task("step", task.case, task.controller, extra={"wcperf": wd})]
 
 
 def report_errors(results: dict) -> list[str]:

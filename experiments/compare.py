@@ -12,7 +12,9 @@ skipped with a message) and k_h re-synthesised per case (``k_h_resynth``: NP, RS
 * ``DIR/<case>/<analysis>.json`` and figures (the per-analysis modules' outputs),
 * ``DIR/summary.json``: ``{"cases": {case: {"controllers": {name: {analysis: {"upper", "lower", "omega"}}}}}}``
   for analyses ``np``, ``rs_complex``, ``rs_real``, ``rp`` (plus per-case ``wcperf``, ``step``, ``gamma``
-  entries and run information),
+  entries and run information), ``provenance`` (:mod:`shuttle.provenance`: versions, git revision, controller
+  file hashes) and ``reproducibility`` (:mod:`experiments.reproducibility`: which digits survive another
+  environment),
 * ``DIR/tables.md`` and cross-case overlay figures ``DIR/compare_*.png``,
 * ``DIR/report.md`` and ``DIR/report.tex`` (``report.pdf`` if ``pdflatex`` is on PATH).
 
@@ -32,12 +34,15 @@ from pathlib import Path
 
 import numpy as np
 
+from shuttle.provenance import provenance
+
 from . import plots
 from .common import (ANALYSES, CASE_NAMES, MU_ANALYSES, RESYNTH, RESYNTH_ANALYSES, T0, Task, add_common_arguments,
-                     apply_aliases, available_controllers, by_case, controller_order, finite, log, num,
+                     available_controllers, by_case, controller_order, finite, log, num,
                      parallel_calls, plan, report_errors, run_tasks, settings_from_args, step_followup, task_executor,
                      write_json, write_outputs)
 from .metrics import REF, compare as compare_metrics, curve
+from .reproducibility import controller_drift, reproducibility, rounding_sensitivity
 
 ALL_ANALYSES = ("np", "rs_complex", "rs_real", "rp", "wcperf", "step")
 
@@ -239,28 +244,32 @@ def run(args) -> dict:
         f"{settings.wmin:g}..{settings.wmax:g} rad/s, refine={settings.refine}, lower={settings.lower}; "
         f"wcperf {settings.wcperf_points + 1} points, alphas {list(settings.alphas)}; parallel={args.parallel}")
     ra = RESYNTH_ANALYSES + (("wcperf",) if args.resynth_wcperf else ())
-    tasks, aliases = plan(ALL_ANALYSES, args.cases, controllers, resynth=not args.no_resynth, resynth_analyses=ra)
-    if aliases:
-        log("k_h_resynth on " + ", ".join(c for c, _ in aliases) + " reproduces the stored k_h exactly: "
-            "its results are copied from k_h")
+    tasks = plan(ALL_ANALYSES, args.cases, controllers, resynth=not args.no_resynth, resynth_analyses=ra)
     if not args.no_resynth and not args.resynth_wcperf:
-        tasks += [Task("step", c, RESYNTH) for c in args.cases if (c, RESYNTH) not in aliases]
+        tasks += [Task("step", c, RESYNTH) for c in args.cases]
     t = time.perf_counter()
     with task_executor(args.dask, args.workers) as ex:
         results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers,
-                            followup=step_followup(aliases), executor=ex)
+                            followup=step_followup, executor=ex)
     compute_seconds = time.perf_counter() - t
-    apply_aliases(results, aliases)
     errors = report_errors(results)
     calls = [(write_outputs, (a, case, by_case(results, a)[case], out, settings))
              for case in args.cases for a in ALL_ANALYSES if by_case(results, a).get(case)]
     parallel_calls(calls, parallel=args.parallel, workers=args.workers)
     log(f"per-case JSON and figures written under {out}/<case>/")
-    cpu = sum(r.get("elapsed", 0.0) for r in results.values() if not r.get("alias_of"))
-    return {"compute_seconds": compute_seconds, "task_seconds_total": cpu, "tasks": len(results),
+    cpu = sum(r.get("elapsed", 0.0) for r in results.values())
+    regen = rounding = None
+    if REF in args.cases and "k_h" in controllers:
+        if not args.no_resynth:
+            regen = controller_drift()
+        peaks = {a: results.get((a, REF, "k_h"), {}).get("omega") for a in MU_ANALYSES}
+        if all(w is not None for w in peaks.values()):
+            rounding = rounding_sensitivity(peaks)
+    return {"provenance": provenance(), "regeneration": regen, "rounding": rounding,
+            "compute_seconds": compute_seconds, "task_seconds_total": cpu, "tasks": len(results),
             "errors": errors, "parallel": f"dask {args.dask}" if args.dask else args.parallel, "workers": args.workers,
             "controllers_missing": [n for n in args.controllers if n not in controllers],
-            "aliases": {f"{c}/{n}": s for (c, n), s in aliases.items()}, "settings": settings.as_dict()}
+            "settings": settings.as_dict()}
 
 
 def finish(out: Path, cases, run_info: dict, *, parallel: str = "jobs", workers: int = 2) -> dict:
@@ -278,12 +287,16 @@ def finish(out: Path, cases, run_info: dict, *, parallel: str = "jobs", workers:
     settings = run_info.get("settings") or {}
     run_info = dict(run_info)
     run_info.setdefault("python", platform.python_version())
+    # the provenance of the run that computed the numbers (a --report-only rebuild keeps it)
+    prov = run_info.pop("provenance", None) or provenance()
+    drift = reproducibility(data, run_info.pop("regeneration", None), run_info.pop("rounding", None))
     s = summary(data, settings, run_info)
     s["comparison"] = cmp
+    s["provenance"], s["reproducibility"] = prov, drift
     bad = check_summary(s)
     if bad:
         log("summary.json shape problems: " + "; ".join(bad))
-    doc, tables_md = report.build(data, cmp, figs, run_info, out)
+    doc, tables_md = report.build(data, cmp, figs, run_info, out, provenance=prov, reproducibility=drift)
     (out / "tables.md").write_text(tables_md)
     md = doc.markdown()
     (out / "report.md").write_text(md)
@@ -315,8 +328,14 @@ def main(argv=None) -> int:
     out = Path(args.out)
     if args.report_only:
         prev = out / "summary.json"
-        run_info = json.loads(prev.read_text()).get("run", {}) if prev.is_file() else {}
+        old = json.loads(prev.read_text()) if prev.is_file() else {}
+        run_info = old.get("run", {})
         run_info["report_only"] = True
+        if "provenance" in old:
+            run_info["provenance"] = old["provenance"]
+        old_drift = old.get("reproducibility") or {}
+        run_info["regeneration"] = (old_drift.get("regenerated") or {}).get("controller")
+        run_info["rounding"] = old_drift.get("rounding")
     else:
         run_info = run(args)
     s = finish(out, args.cases, run_info, parallel=args.parallel, workers=args.workers)

@@ -36,14 +36,15 @@ SWEEP_OPTIONS = {"rs_real": {"grid_steps": None, "upper_options": {"warm_start":
                  "rp": {"upper_options": {"warm_start": False}}}
 
 
-def _system(kind: str, cl):
+def analysed_system(kind: str, cl):
+    """The part of the 18×15 closed loop that analysis ``kind`` bounds (the 9×9 aero channel for RS)."""
     from shuttle import select
     if kind in ("rs_complex", "rs_real"):
         return select(cl, slice(0, 9), slice(0, 9), name="clp_RS")
     return cl
 
 
-def _sigma_perf(cl, w) -> np.ndarray:
+def sigma_perf(cl, w) -> np.ndarray:
     from mubounds import frequency_response
     H = frequency_response(cl, np.atleast_1d(np.asarray(w, float)))
     return np.linalg.svd(H[:, 9:18, 9:15], compute_uv=False)[:, 0]
@@ -54,23 +55,23 @@ def compute_np(case: str, name: str, settings: Settings) -> dict:
     t0 = time.perf_counter()
     cl = closed_loop(case, name)
     w = settings.omega()
-    s = _sigma_perf(cl, w)
+    s = sigma_perf(cl, w)
     k = int(np.argmax(s))
     peak, peak_w, refined = float(s[k]), float(w[k]), False
     if settings.refine and 0 < k < len(w) - 1:
         a, b = math.log(w[k - 1]), math.log(w[k + 1])
         for _ in range(40):  # golden section on log ω
             x1, x2 = b - GOLDEN * (b - a), a + GOLDEN * (b - a)
-            f1, f2 = _sigma_perf(cl, [math.exp(x1), math.exp(x2)])
+            f1, f2 = sigma_perf(cl, [math.exp(x1), math.exp(x2)])
             if f1 > f2:
                 b = x2
             else:
                 a = x1
         x = 0.5 * (a + b)
-        v = float(_sigma_perf(cl, [math.exp(x)])[0])
+        v = float(sigma_perf(cl, [math.exp(x)])[0])
         if v > peak:
             peak, peak_w, refined = v, math.exp(x), True
-    dc = float(_sigma_perf(cl, [0.0])[0])
+    dc = float(sigma_perf(cl, [0.0])[0])
     grid_peak, grid_w = float(s[k]), float(w[k])
     if dc > peak:
         peak, peak_w = dc, 0.0
@@ -87,7 +88,7 @@ def compute_mu(kind: str, case: str, name: str, settings: Settings) -> dict:
 
     t0 = time.perf_counter()
     blk = BLOCKS[kind]
-    sys = _system(kind, closed_loop(case, name))
+    sys = analysed_system(kind, closed_loop(case, name))
     opts = {"grid_steps": settings.grid_steps, **SWEEP_OPTIONS.get(kind, {})}
     sw = mu_sweep(sys, blk, settings.omega(), lower=settings.lower, refine=settings.refine,
                   executor=settings.sweep_executor, progress=settings.progress,

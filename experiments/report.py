@@ -13,6 +13,7 @@ import math
 from .common import BAND, CASE_LABELS, CASE_NAMES, MU_ANALYSES, RESYNTH, num
 from .document import Doc
 from .metrics import REF, SIGNIFICANT, extremes
+from .report_reproducibility import reproducibility_section, reproducibility_sentence
 
 NAMES = {"np": "NP", "rs_complex": "RS complex", "rs_real": "RS real", "rp": "RP"}
 LONG = {"np": "nominal performance σ̄", "rs_complex": "complex robust-stability μ",
@@ -432,7 +433,7 @@ def _guide_section(doc: Doc, data):
         doc.p(" ".join(txt))
 
 
-def build(data, cmp, figs, run_info, out):
+def build(data, cmp, figs, run_info, out, *, provenance=None, reproducibility=None):
     from .compare import controllers_in
 
     names = controllers_in(data)
@@ -471,7 +472,8 @@ def build(data, cmp, figs, run_info, out):
           f"at every point; RP and real RS started afresh at every frequency (warm starts from the neighbouring "
           f"frequency can stall the D,G iteration above the optimum and fake differences between curves). "
           f"wcperf grid: ω = 0 and {st.get('wcperf_points', '?')} log-spaced "
-          f"points from 0.01 to 100 rad/s, α ∈ {{{', '.join(f'{a:g}' for a in st.get('alphas', []))}}}.")
+          f"points from 0.01 to 100 rad/s, α ∈ {{{', '.join(f'{a:g}' for a in st.get('alphas', []))}}}. "
+          + reproducibility_sentence(reproducibility or {}))
     doc.h(2, "Cases and controllers")
     doc.table("Actuator cases (assignment 3.1–3.3).", ["case", "actuators"],
               [[c, _case_desc(c)] for c in CASE_NAMES if c in data])
@@ -536,6 +538,7 @@ def build(data, cmp, figs, run_info, out):
     # ---- (6)
     doc.h(1, "5. References")
     doc.refs(REFERENCES)
+    reproducibility_section(doc, provenance, reproducibility or {})
     # ---- appendix: per-case figures
     doc.h(1, "Appendix: per-case figures")
     for c in CASE_NAMES:

@@ -3,7 +3,8 @@
 Per case: sizes of ``olic`` and ``olsim``; ``k_h`` re-synthesised on that case (γ, order, achieved peak);
 closed-loop stability and nominal-performance peak σ̄ (closed-loop outputs 10–18 × inputs 10–15) with the
 stored ``k_h`` (designed on the original case) and with the per-case one; and how much the case changes
-``olic`` itself at 14 rad/s (peaks alone hide the effect of the actuators, see the reference notes).
+``olic`` itself at 14 rad/s (peaks alone hide the effect of the actuators, see the reference notes); and
+the provenance of these numbers (Python, BLAS and package versions, git revision, controller file hashes).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from mubounds.hinf import frequency_response, peak_gain
 
 from . import CASES, CL_PERF_IN, CL_PERF_OUT, closed_loop, olic, olsim, select
 from .controllers import ControllerNotFoundError, controller_metadata, design_k_h, load_controller
+from .provenance import describe, provenance
 
 
 def _loop_summary(P, K):
@@ -33,6 +35,10 @@ def _olic_change(P, P0, w=14.0):
 
 def main() -> int:
     t0 = time.perf_counter()
+    print("provenance:")
+    for line in describe(provenance()):
+        print("  " + line)
+    print()
     try:
         stored = load_controller("k_h")
         meta = controller_metadata("k_h")

@@ -33,6 +33,7 @@ from mubounds.hinf import HinfResult, hinfsyn_bisect
 
 from .actuators import ActuatorCase, get_case
 from .interconnection import CONTROLS, MEASUREMENTS, NCON, NMEAS, hinf_plant
+from .provenance import blas_info, package_versions
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
@@ -43,14 +44,16 @@ class ControllerNotFoundError(FileNotFoundError):
 
 
 def design_k_h(case: "str | ActuatorCase" = "original", *, gmin: float = 0.0, gmax: float = 5.0,
-               tol: float = 0.1, omega=None) -> HinfResult:
+               tol: float = 0.1, omega=None, plant: control.StateSpace | None = None) -> HinfResult:
     """H∞ design of ``k_h`` on ``olic_h = sel(olic(case), 10:23, 10:17)`` (nmeas = 5, ncon = 2).
 
-    Returns the :class:`~mubounds.hinf.HinfResult` (``.controller`` is K, ``.gamma`` the smallest verified
-    γ, at most ``tol`` above a rejected one). Takes well under a second.
+    ``plant`` replaces ``olic_h`` (same channels), e.g. a copy perturbed at the rounding level to see how far
+    another LAPACK build would move k_h. Returns the :class:`~mubounds.hinf.HinfResult` (``.controller`` is
+    K, ``.gamma`` the smallest verified γ, at most ``tol`` above a rejected one). Takes well under a second.
     """
     case = get_case(case)
-    res = hinfsyn_bisect(hinf_plant(case), NMEAS, NCON, gmin=gmin, gmax=gmax, tol=tol, omega=omega)
+    plant = hinf_plant(case) if plant is None else plant
+    res = hinfsyn_bisect(plant, NMEAS, NCON, gmin=gmin, gmax=gmax, tol=tol, omega=omega)
     K = res.controller
     K = control.ss(K.A, K.B, K.C, K.D, inputs=list(MEASUREMENTS), outputs=list(CONTROLS),
                    states=list(K.state_labels), name="k_h")
@@ -75,16 +78,8 @@ def available_controllers(directory: Path | None = None) -> list[str]:
 
 def library_versions() -> dict[str, str]:
     """Versions of everything that influences a synthesised controller's numbers."""
-    import scipy
-    import slycot
-    try:
-        from importlib.metadata import version
-        mub = version("mubounds")
-    except Exception:  # noqa: BLE001 - provenance only
-        mub = "unknown"
-    return {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
-            "control": control.__version__, "slycot": getattr(slycot, "__version__", "unknown"),
-            "mubounds": mub}
+    return {"python": platform.python_version(), "blas": blas_info(),
+            **package_versions(("numpy", "scipy", "control", "slycot", "mubounds"))}
 
 
 def save_controller(name: str, K: control.StateSpace, meta: dict, *, directory: Path | None = None) -> Path:

@@ -7,10 +7,16 @@ controller (k_x/k_mu are skipped with a message if they are not designed yet).
 
 from __future__ import annotations
 
+import hashlib
+import importlib.metadata
 import json
 import math
+import platform
+from pathlib import Path
 
 import pytest
+
+import shuttle.controllers
 
 from experiments import common
 from experiments.compare import check_summary, main as compare_main
@@ -64,11 +70,41 @@ def test_summary_shape(study):
                 assert set(v) == {"upper", "lower", "omega"}
                 assert all(isinstance(v[k], float) and math.isfinite(v[k]) for k in v), (case, n, a, v)
                 assert v["lower"] <= v["upper"] * (1 + 1e-6) + 1e-12, (case, n, a, v)
-            assert per["np"]["lower"] == per["np"]["upper"]
+            assert per["np"]["lower"] == per["np"]["upper"]  # by construction: one σ̄ value stored twice
     assert check_summary(s) == []
-    # the original-case re-synthesis reproduces the stored k_h: identical numbers
+    # The original-case re-synthesis reproduces the stored k_h's numbers, to the precision an H∞ design near
+    # the optimal γ has across environments: rounding-level perturbations of the plant move the bounds by
+    # ≤ 6.1e-6 (the study's own probe, summary["reproducibility"]["rounding"]), another LAPACK build moved them
+    # by 1e-6; 1e-4 leaves a 10× margin and still catches a design change (one γ step moves them by > 1e-3).
     o = s["cases"]["original"]["controllers"]
-    assert o[common.RESYNTH] == o["k_h"]
+    for a in ANALYSES:
+        for k in ("upper", "lower", "omega"):
+            assert o[common.RESYNTH][a][k] == pytest.approx(o["k_h"][a][k], rel=1e-4, abs=1e-12), (a, k)
+
+
+def test_provenance_and_reproducibility_recorded(study):
+    """summary.json and the report say which environment made the numbers and which digits survive another."""
+    out, _ = study
+    s = json.loads((out / "summary.json").read_text())
+    prov = s["provenance"]
+    for pkg in ("numpy", "scipy", "slycot", "control", "clarabel", "cvxpy", "matplotlib"):
+        assert prov["packages"][pkg] == importlib.metadata.version(pkg), pkg
+    assert prov["python"] == platform.python_version()
+    data_dir = Path(shuttle.controllers.DATA_DIR)
+    assert set(prov["controllers"]) == {p.stem for p in data_dir.glob("*.npz")}
+    for name, c in prov["controllers"].items():
+        assert c["sha256"] == hashlib.sha256((data_dir / f"{name}.npz").read_bytes()).hexdigest(), name
+    rep = s["reproducibility"]
+    assert set(rep["regenerated"]["analyses"]) == set(ANALYSES)
+    rnd = rep["rounding"]
+    assert rnd["trials"] >= 1 and set(rnd["bound_rel_diff"]) == set(ANALYSES)
+    assert 0 < rnd["response_rel_diff"] < 1e-4  # a few ulps in the plant: a change, and a small one
+    assert rep["max_rel"] == max(rep["regenerated"]["max_rel"], rnd["max_rel"]) < 1e-4
+    assert rep["digits"] >= 3
+    md = (out / "report.md").read_text()
+    assert "Appendix: reproducibility and provenance" in md
+    assert f"about {rep['digits']} significant digits" in md
+    assert prov["controllers"]["k_h"]["sha256"][:16] in md and prov["packages"]["slycot"] in md
 
 
 def test_report_structure(study):
@@ -111,6 +147,7 @@ def test_tasks_on_a_dask_cluster_match_the_serial_run():
     for key, res in serial.items():
         assert "error" not in res and "error" not in on_dask[key]
         assert on_dask[key]["pid"] != res["pid"]  # really computed elsewhere
+        # exact on purpose: the same code and libraries in another process of this environment
         for field in ("upper", "lower", "omega"):
             if field in res:
                 assert on_dask[key][field] == res[field], (key, field)

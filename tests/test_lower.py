@@ -251,7 +251,7 @@ def test_deterministic_for_a_seed(rng):
         M = crandn(rng, s.p, s.m)
         a = lower_bound_point(M, s, rng=np.random.default_rng(5))
         b = lower_bound_point(M, s, rng=np.random.default_rng(5))
-        assert a.value == b.value
+        assert a.value == b.value  # exact on purpose: the same computation twice in one process
         np.testing.assert_array_equal(a.delta, b.delta)
 
 

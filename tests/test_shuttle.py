@@ -36,11 +36,12 @@ def test_acnom_dimensions_names_and_poles():
     assert ac.input_labels == ["pert1i", "pert2i", "pert3i", "theta_ele", "theta_rud", "gust"]
     assert ac.output_labels == ["pert1o", "pert2o", "pert3o", "p", "r", "ny", "phi"]
     poles = np.linalg.eigvals(ac.A)
-    # reference: -0.0944 ± 0.942j, -0.393, -0.0218; compare to the printed digits
+    # reference: -0.0944 ± 0.942j, -0.393, -0.0218: equal to the printed digits (half a unit in the last
+    # printed place); LAPACK's eigenvalues of this well-conditioned 4×4 are exact far below that
     dutch = poles[np.argmax(poles.imag)]
-    assert round(dutch.real, 4) == -0.0944 and round(dutch.imag, 3) == 0.942
-    real = np.sort(poles[np.abs(poles.imag) < 1e-12].real)
-    assert round(real[0], 3) == -0.393 and round(real[1], 4) == -0.0218
+    assert dutch.real == pytest.approx(-0.0944, abs=5e-5) and dutch.imag == pytest.approx(0.942, abs=5e-4)
+    real = np.sort(poles[np.abs(poles.imag) < 1e-9].real)
+    assert real[0] == pytest.approx(-0.393, abs=5e-4) and real[1] == pytest.approx(-0.0218, abs=5e-5)
 
 
 def test_aero_uncertainty_factors():
@@ -295,3 +296,20 @@ def test_save_load_roundtrip_and_missing_controller(tmp_path, k_h):
         load_controller("k_x", directory=tmp_path)
     with pytest.raises(ValueError, match="identifier"):
         load_controller("../etc/passwd")
+
+
+def test_python_m_shuttle_prints_the_provenance(capsys):
+    """`python -m shuttle` states the versions, the git revision and the controller file hashes."""
+    import hashlib
+    import importlib.metadata
+
+    from shuttle.__main__ import main
+    from shuttle.controllers import DATA_DIR
+
+    assert main() == 0
+    text = capsys.readouterr().out
+    for pkg in ("numpy", "scipy", "slycot", "control", "clarabel", "cvxpy", "matplotlib"):
+        assert f"{pkg} {importlib.metadata.version(pkg)}" in text, pkg
+    for path in DATA_DIR.glob("*.npz"):
+        assert hashlib.sha256(path.read_bytes()).hexdigest() in text, path.name
+    assert "git revision" in text

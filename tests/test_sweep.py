@@ -62,6 +62,7 @@ def test_process_pool_and_dask_give_identical_results():
         warnings.simplefilter("ignore")
         serial = mu_sweep(G, blk, w, executor="serial", refine=False)
         pooled = mu_sweep(G, blk, w, executor="auto", refine=False)
+    # exact on purpose: the same code and libraries, only in other processes of this environment
     np.testing.assert_array_equal(serial.upper, pooled.upper)
     np.testing.assert_array_equal(serial.lower, pooled.lower)
     distributed = pytest.importorskip("distributed")
