@@ -12,22 +12,30 @@ from its neighbour's Δ.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .balancing import osborne_scalings, perron_bound
-from .certificate import Scalings, bound_from_scalings, check_upper_certificate, identity_scalings
+from .certificate import (Scalings, bound_from_scalings, check_upper_certificate, identity_scalings,
+                          scalings_from_blocks)
 from .duality import DualBound, certify_gaps, supports as dual_supports
 from .errors import MuInputError, MuSolverWarning
 from .lmi import LmiOutcome, dinkelbach
 from .smooth import smooth_scalings
 from .results import BoundStack, LowerBound, UpperBound, certified_gap, check_lower_witness, stack
 from .structure import as_structure, BlockStructure
+from .upper import solve_stack as structured_solve, supports as structured_supports
 from .validation import as_matrix_stack, check_positive_float, check_positive_int
 
 UPPER_METHODS = ("lmi", "osborne", "perron")
-BACKENDS = ("clarabel", "cvxpy", "cvxpy-scs")
+BACKENDS = ("structured", "clarabel", "cvxpy", "cvxpy-scs")
+# Statuses of the structured solver after which the general (Clarabel) path is tried as well; a stall
+# (an optimum approached only as a real block's d → 0 and G → ∞) only without a certificate within
+# STALL_GAP: with one the general path measured no better (shuttle RP at 0.4 rad/s: the same bound, a
+# larger gap), without one it was 2.5% lower on a random 4-real-scalar case.
+_STRUCTURED_TROUBLE = ("interior-point failure", "no finite start")
+STALL_GAP = 1e-2
 
 
 def _rescale(sc: Scalings, factor: float) -> Scalings:
@@ -147,16 +155,18 @@ def _upper_point(M: np.ndarray, s: BlockStructure, method: str, warm: Scalings |
             fallback = f"LMI solver failed ({out.failure}); returned the best certified scalings found"
             if out.steps <= 1:
                 used = "osborne"
-    return _finish(M, s, _rescale(sc, nrm), used, fallback, iters, status, dual_w, sc_os, nrm)
+    return _finish(M, s, _rescale(sc, nrm), used, fallback, iters, status, dual_w, sc_os, nrm,
+                   backend if used == "lmi" else "")
 
 
-def _finish(M, s, sc, used, fallback, iters, status, dual_w, sc_os, nrm) -> UpperBound:
+def _finish(M, s, sc, used, fallback, iters, status, dual_w, sc_os, nrm, backend="clarabel") -> UpperBound:
     """The bound recomputed from the scalings and re-checked; Osborne's (then σ̄) if the check fails.
     ``dual_w``: a dual certificate (W ⪰ 0, or None); its lower bound on the LMI optimum is recomputed here
     from ``M`` itself and reported as the relative gap."""
     value = bound_from_scalings(M, sc)
     gap = certified_gap(M, s, dual_w, value)  # W is scale-free: a certificate for M/‖M‖ is one for M
-    res = UpperBound(value, sc, used, s, M, True, fallback, iters, status, gap, None if gap is None else dual_w)
+    res = UpperBound(value, sc, used, s, M, True, fallback, iters, status, gap, None if gap is None else dual_w,
+                     backend)
     chk = res.verify()
     if not chk:
         # Should not happen (the value is computed from the scalings); fall back to Osborne's bound,
@@ -165,13 +175,83 @@ def _finish(M, s, sc, used, fallback, iters, status, dual_w, sc_os, nrm) -> Uppe
         if not check_upper_certificate(M, s, sc_f, bound_from_scalings(M, sc_f)):
             sc_f, used = identity_scalings(s, real_g=s.has_real), "sigma"
         res = UpperBound(bound_from_scalings(M, sc_f), sc_f, used, s, M, True,
-                         f"certificate re-check failed ({chk.reason}); returned the {used} bound", iters, status)
+                         f"certificate re-check failed ({chk.reason}); returned the {used} bound", iters, status,
+                         backend=backend)
     if res.fallback:
         warnings.warn(res.fallback, MuSolverWarning, stacklevel=4)
     return res
 
 
-def mu_upper(M, blk, method: str = "lmi", *, backend: str = "clarabel", rtol: float = 1e-6,
+def _block_scalings(s: BlockStructure, sc: Scalings) -> tuple[np.ndarray, np.ndarray]:
+    """Per-block ``d_i`` and per-real-block ``g_k`` of one-scaling-per-block scalings."""
+    d = np.array([np.sqrt(max(float(np.real(sc.pw[s.w_slice(i).start, s.w_slice(i).start])), 0.0))
+                  for i in range(len(s))])
+    real = [i for i, b in enumerate(s.blocks) if b.is_real]
+    g = np.array([0.0 if sc.g is None else float(np.real(sc.g[s.z_slice(i).start, s.w_slice(i).start]))
+                  for i in real])
+    return d, g
+
+
+def _structured_stack(data, s, start, *, rtol, max_steps, time_limit, lows) -> list[UpperBound]:
+    """``mu_upper`` by the structured solver for the whole stack (at unit ‖M‖ per point, from Osborne's
+    scalings, or ``start`` for the first point when it is better), each result re-certified by
+    :func:`_finish`; the points it reports trouble at are solved by the general path too."""
+    preps = _prepare(data, s, "lmi", False, rtol, None)
+    live = [k for k, pr in enumerate(preps) if pr.nrm > 0]
+    out: list[UpperBound | None] = [None] * len(data)
+    for k, pr in enumerate(preps):
+        if pr.nrm == 0:
+            out[k] = UpperBound(0.0, pr.sc_os, "lmi", s, data[k], True, None, 0, "zero matrix", backend="structured")
+    if not live:
+        return out
+    Mn = np.array([data[k] / preps[k].nrm for k in live])
+    d0, g0 = map(np.array, zip(*(_block_scalings(s, preps[k].sc_os) for k in live)))
+    if start is not None and live[0] == 0:
+        w = _rescale(start, 1.0 / preps[0].nrm)
+        if bound_from_scalings(Mn[0], w) < bound_from_scalings(Mn[0], preps[0].sc_os):
+            d0[0], g0[0] = _block_scalings(s, w)
+    outcomes = structured_solve(Mn, s, d0, g0, rtol=rtol, max_steps=max_steps, time_limit=time_limit,
+                                lower=np.array([lows[k] / preps[k].nrm for k in live]))
+    trouble = []
+    for j, k in enumerate(live):
+        o, pr = outcomes[j], preps[k]
+        g_blocks = None
+        if s.has_real:
+            g_blocks = [0.0] * len(s)
+            for gk, i in zip(o.g, (i for i, b in enumerate(s.blocks) if b.is_real)):
+                g_blocks[i] = float(gk)
+        sc = scalings_from_blocks(s, o.d ** 2, g_blocks)
+        res = _finish(data[k], s, _rescale(sc, pr.nrm), "lmi", None, o.iterations, f"structured: {o.status}",
+                      o.W, pr.sc_os, pr.nrm, backend="structured")
+        out[k] = res
+        if o.status in _STRUCTURED_TROUBLE or (o.status.startswith("stalled")
+                                               and (res.gap is None or res.gap > STALL_GAP)):
+            trouble.append(k)
+    if trouble:
+        # the general path as a cross-check where the structured solver could not prove its bound
+        fast = _prepare(data[trouble], s, "lmi", True, rtol, None)
+        for j, k in enumerate(trouble):
+            alt = _upper_point(data[k], s, "lmi", None, fast[j], backend="clarabel", rtol=rtol, max_steps=max_steps,
+                               time_limit=time_limit, lower=float(lows[k]))
+            out[k] = _better(out[k], alt)
+    return out
+
+
+def _better(a: UpperBound, b: UpperBound) -> UpperBound:
+    """The smaller certified bound, with the stronger of the two dual certificates (each W bounds the LMI
+    optimum from below whichever scalings are kept; the gap is recomputed from M)."""
+    best = a if a.value <= b.value else b
+    other = b if best is a else a
+    duals = [r.dual for r in (best, other) if r.dual is not None]
+    gaps = [(certified_gap(best.matrix, best.structure, W, best.value), W) for W in duals]
+    gaps = [(g, W) for g, W in gaps if g is not None]
+    g, W = min(gaps, key=lambda t: t[0]) if gaps else (None, None)
+    status = f"{a.solver_status}; general path ({b.backend}): {b.solver_status}"
+    return replace(best, gap=g, dual=W, solver_status=status, iterations=a.iterations + b.iterations,
+                   fallback=best.fallback)
+
+
+def mu_upper(M, blk, method: str = "lmi", *, backend: str = "structured", rtol: float = 1e-6,
              max_steps: int = 30, time_limit: float = 30.0, lower=None, warm_start: bool = True,
              fast: bool = True, start: Scalings | None = None):
     r"""Certified upper bound on the structured singular value ``μ_Δ(M)``.
@@ -181,8 +261,12 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "clarabel", rtol: fl
     .. math:: M^H P_z M + j(M^H G - G^H M) - \beta^2 P_w \preceq 0
 
     (``G = 0``, the D-scaling bound ``inf_D σ̄(D_z M D_w⁻¹)``, when every block is complex), by generalised
-    Dinkelbach iteration with one SDP per step (``backend`` ``"clarabel"``: Clarabel's API directly;
-    ``"cvxpy"``: the same SDP modelled once in cvxpy and solved by Clarabel; ``"cvxpy-scs"``).
+    Dinkelbach iteration with one SDP per step. ``backend="structured"`` (default): every point of the
+    stack by the batched structured primal-dual interior-point method of :mod:`mubounds.upper` (structures
+    with one scaling per block), which stops on its dual certificate; where it reports trouble, or for
+    repeated scalar blocks, the general path below runs as well and the better certified bound is kept.
+    ``"clarabel"``: each step an SDP solved by Clarabel's API directly; ``"cvxpy"``: the same SDP modelled
+    once in cvxpy and solved by Clarabel; ``"cvxpy-scs"``.
     ``method="osborne"`` / ``"perron"``: σ̄(D_z M D_w⁻¹) with D from Osborne balancing / Perron vectors of
     the block-norm matrix (fast, always valid, real blocks treated as complex).
 
@@ -195,7 +279,8 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "clarabel", rtol: fl
     decides when the bound is within ``rtol`` of the LMI optimum, so complex structures usually need no
     full-size SDP and Dinkelbach needs no confirming one; ``result.gap`` reports the certified distance
     and ``result.dual`` carries its certificate W (``result.check_gap()`` recomputes it).
-    ``fast=False`` is the plain reference iteration from the Osborne scalings.
+    ``fast=False`` is the plain reference iteration from the Osborne scalings. ``fast`` and ``warm_start``
+    apply to the general path only.
     Returns an :class:`UpperBound` (``value``, ``scalings``, ``verify()``) or, for a stack, a
     :class:`BoundStack` of them whose ``value`` is an array.
     """
@@ -209,6 +294,12 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "clarabel", rtol: fl
     max_steps = check_positive_int(max_steps, "max_steps")
     time_limit = check_positive_float(time_limit, "time_limit")
     lows = np.zeros(len(data)) if lower is None else np.broadcast_to(np.asarray(lower, float), (len(data),))
+    if method == "lmi" and backend == "structured":
+        if structured_supports(s):
+            points = _structured_stack(data, s, start, rtol=rtol, max_steps=max_steps, time_limit=time_limit,
+                                       lows=lows)
+            return points[0] if single else stack(points)
+        backend = "clarabel"  # repeated scalar blocks: the general path
     preps = _prepare(data, s, method, fast, rtol, start)
     points, warm = [], start
     for k, Mk in enumerate(data):

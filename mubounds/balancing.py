@@ -91,9 +91,30 @@ def scalings_from_d(s: BlockStructure, d: np.ndarray, with_g: bool = False) -> S
     return scalings_from_blocks(s, p, g)
 
 
+def osborne_d_rebalanced(N: np.ndarray, rounds: int = 12, tol: float = 1e-3) -> tuple[np.ndarray, int]:
+    r"""Osborne's ``d`` balanced again on the balanced matrix until it stops moving: the regularisation is
+    relative to the largest entry, so one pass cannot balance entries more than ~7 decades apart; each
+    further pass works on ``D N D⁻¹`` (``N_ij d_i/d_j``), whose spread the previous one reduced, which makes
+    the result invariant under structure-commuting scalings over many decades. Returns ``(d, sweeps)``."""
+    N = np.asarray(N, float)
+    single = N.ndim == 2
+    Ns = N[None] if single else N
+    d = np.ones(Ns.shape[:2])
+    total = 0
+    for _ in range(rounds):
+        f, k = osborne_d(Ns * d[:, :, None] / d[:, None, :])
+        total += k
+        d = d * f
+        d = d / d.max(axis=1, keepdims=True)
+        if float(np.max(np.abs(np.log(f / f.max(axis=1, keepdims=True))), initial=0.0)) < tol:
+            break
+    return (d[0] if single else d), total
+
+
 def osborne_scalings(Ms: np.ndarray, s: BlockStructure) -> tuple[list[Scalings], int]:
-    """Osborne scalings of every matrix of an (N, p, m) stack, balanced together: ``(scalings, sweeps)``."""
-    d, k = osborne_d(block_norm_matrix(Ms, s))
+    """Osborne scalings of every matrix of an (N, p, m) stack, balanced together (and rebalanced until
+    scale-free, :func:`osborne_d_rebalanced`): ``(scalings, sweeps)``."""
+    d, k = osborne_d_rebalanced(block_norm_matrix(Ms, s))
     return [scalings_from_d(s, di, with_g=s.has_real) for di in d], k
 
 

@@ -119,9 +119,15 @@ def _whitened(M: np.ndarray, sc: Scalings) -> np.ndarray:
     return _herm(Li @ A @ Li.conj().T)
 
 
-def _eig_slack(C: np.ndarray) -> float:
-    """Backward-error allowance of the eigenvalue test: a few ulps of ‖C‖ per dimension."""
-    return 64.0 * C.shape[0] * np.finfo(float).eps * float(np.max(np.abs(C), initial=0.0)) * C.shape[0]
+def eig_slack(C: np.ndarray):
+    """Backward-error allowance of the eigenvalue test: a few ulps of ‖C‖ per dimension (a float for one
+    m×m matrix, an array for a stack)."""
+    m = C.shape[-1]
+    out = 64.0 * m * m * np.finfo(float).eps * np.max(np.abs(C), axis=(-2, -1), initial=0.0)
+    return float(out) if C.ndim == 2 else out
+
+
+_eig_slack = eig_slack
 
 
 def bound_from_scalings(M: np.ndarray, sc: Scalings) -> float:

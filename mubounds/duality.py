@@ -205,28 +205,45 @@ def dual_bounds(Ms, s: BlockStructure, scs, betas, k: int, rtol: float = 1e-6) -
 def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None = None) -> DualBound | None:
     r"""``β_dual(W) = min_{i: w_i > 0} (z_i(W)/w_i(W))^{1/2}`` computed from ``M`` and any Hermitian
     ``W ⪰ 0`` (projected onto the PSD cone and normalised to ``tr W = 1`` first). The G-orthogonality
-    residual is reported scale-free, as ``max_k |c_k(W)| / (2 (z_k w_k)^{1/2})`` (≤ 1 by Cauchy–Schwarz)."""
+    residual is reported scale-free, as ``max_k |c_k(W)| / (2 (z_k w_k)^{1/2})`` (≤ 1 by Cauchy–Schwarz).
+
+    Everything is computed in balanced coordinates: with ``D`` structure-commuting (``d_i`` per block),
+    ``M̃ = D_z M D_w⁻¹`` and ``W̃ = D_w W D_w`` give ``z̃_i = d_i² z_i``, ``w̃_i = d_i² w_i`` and
+    ``c̃_k = d_k² c_k``, so the ratios and the residual are unchanged; ``d_i = w_i^{-1/2}`` makes every
+    ``w̃_i = 1``, so blocks whose scalings span many decades lose no digits to the large ones."""
     if not supports(s):
         return None
-    W = _psd_part(W)
-    tr = float(np.real(np.trace(W)))
+    W = 0.5 * (W + W.conj().T)
+    if not np.all(np.isfinite(W)):
+        return None
+    n = len(s)
+    wd = np.bincount(s.w_block, np.real(np.diag(W)), minlength=n)
+    with np.errstate(divide="ignore"):
+        d = np.where(wd > 0, 1.0 / np.sqrt(np.where(wd > 0, wd, 1.0)), 1.0)
+    dz, dw = d[s.z_block], d[s.w_block]
+    Wt = _psd_part(dw[:, None] * W * dw[None, :])
+    Mt = dz[:, None] * M / dw[None, :]
+    tr = float(np.real(np.trace(Wt)))
     if not np.isfinite(tr) or tr <= 0:
         return None
-    W = W / tr
-    n = len(s)
-    # traces of the diagonal blocks of M W Mᴴ and of W
-    z = np.bincount(s.z_block, np.real(np.sum((M @ W) * M.conj(), axis=1)), minlength=n)
-    w = np.bincount(s.w_block, np.real(np.diag(W)), minlength=n)
+    Wt = Wt / tr
+    # traces of the diagonal blocks of M̃ W̃ M̃ᴴ and of W̃
+    z = np.bincount(s.z_block, np.real(np.sum((Mt @ Wt) * Mt.conj(), axis=1)), minlength=n)
+    w = np.bincount(s.w_block, np.real(np.diag(Wt)), minlength=n)
     res = 0.0
     for i, b in enumerate(s.blocks):
         if b.is_real:
             zi, wi = s.z_slice(i).start, s.w_slice(i).start
             # ⟨j(Mᴴ E − Eᴴ M), W⟩ = −2 Im((M W)_{z,w}) for E the unit matrix at (z, w)
-            c = -2.0 * float(np.imag(M[zi] @ W[:, wi]))
+            c = -2.0 * float(np.imag(Mt[zi] @ Wt[:, wi]))
             res = max(res, abs(c) / max(2.0 * np.sqrt(max(z[i] * w[i], 0.0)), 1e-300))
-    act = w > 1e-14 * float(np.max(w))
+    # Every block with w_i > 0 counts: dropping a small one (as a relative threshold did) assumes its
+    # z_i ≥ β² w_i unchecked, and with badly scaled blocks that claimed optimality 5× above the optimum.
+    act = w > 0
     ratio = float(np.min(z[act] / w[act]))
-    return DualBound(float(np.sqrt(max(ratio, 0.0))), W, W.shape[0] if rank is None else rank, res)
+    Wm = Wt / dw[:, None] / dw[None, :]  # the projected certificate back in M's coordinates
+    Wm = Wm / float(np.real(np.trace(Wm)))
+    return DualBound(float(np.sqrt(max(ratio, 0.0))), Wm, W.shape[0] if rank is None else rank, res)
 
 
 def _certifies(db: DualBound | None, beta: float, rtol: float) -> bool:

@@ -47,6 +47,7 @@ class UpperBound:
     solver_status: str = ""
     gap: float | None = None
     dual: np.ndarray | None = field(default=None, repr=False)
+    backend: str = ""  # what solved the LMI: "structured", "clarabel", "cvxpy", … ("" for balancing bounds)
 
     def verify(self, tol: float = 1e-7) -> CertificateCheck:
         """Re-check the certificate from the scalings alone (structure, ``P_w ≻ 0``, LMI eigenvalue test)."""

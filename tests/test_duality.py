@@ -20,7 +20,7 @@ def test_any_psd_matrix_bounds_the_complex_optimum_from_below(rng):
     for blk in ([[1, 1]] * 5, [[2, 1], [1, 2], [1, 1]]):
         s = as_structure(blk)
         M = crandn(rng, s.p, s.m)
-        ref = mu_upper(M, blk, fast=False, rtol=1e-9).value
+        ref = mu_upper(M, blk, backend="clarabel", fast=False, rtol=1e-9).value
         for rank in (1, 2, s.m):
             for _ in range(10):
                 db = dual_value(M, s, _random_psd(rng, s.m, rank))
@@ -33,7 +33,7 @@ def test_fast_path_reports_a_certified_gap_for_complex_scalars(rng):
     for _ in range(8):
         M = crandn(rng, 9, 9)
         fast = mu_upper(M, blk)
-        ref = mu_upper(M, blk, fast=False, rtol=1e-9)
+        ref = mu_upper(M, blk, backend="clarabel", fast=False, rtol=1e-9)
         assert fast.verify()
         assert fast.gap is not None and 0.0 <= fast.gap <= 1e-6
         assert fast.check_gap() == pytest.approx(fast.gap, abs=1e-12)  # recomputed from W and M alone
@@ -53,7 +53,7 @@ def test_mixed_gap_is_below_every_bound(rng):
             continue
         seen += 1
         assert r.check_gap() == pytest.approx(r.gap, abs=1e-12)
-        ref = mu_upper(M, blk, fast=False, rtol=1e-9).value
+        ref = mu_upper(M, blk, backend="clarabel", fast=False, rtol=1e-9).value
         assert r.value * (1 - r.gap) <= ref * (1 + 1e-7)
         assert r.value <= ref * (1 + 1e-6) or r.gap > 1e-6
     assert seen > 0
@@ -145,7 +145,7 @@ def test_joint_certificates_are_valid_and_match_single_ones(rng):
     betas = [bound_from_scalings(M, x) for M, x in zip(Ms, sc)]
     joint = certify_gaps(Ms, s, sc, betas, 1e-6)
     for M, x, b, db in zip(Ms, sc, betas, joint):
-        ref = mu_upper(M, blk, fast=False, rtol=1e-9).value
+        ref = mu_upper(M, blk, backend="clarabel", fast=False, rtol=1e-9).value
         single = certify_gap(M, s, x, b, 1e-6)
         assert (db is None) == (single is None)
         if db is not None:

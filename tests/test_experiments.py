@@ -147,7 +147,8 @@ def test_tasks_on_a_dask_cluster_match_the_serial_run():
     for key, res in serial.items():
         assert "error" not in res and "error" not in on_dask[key]
         assert on_dask[key]["pid"] != res["pid"]  # really computed elsewhere
-        # exact on purpose: the same code and libraries in another process of this environment
+        # the same code and libraries in another process of this environment; the upper bounds to the
+        # structured solver's tolerance (its batched products round with the batch size, see test_sweep)
         for field in ("upper", "lower", "omega"):
             if field in res:
-                assert on_dask[key][field] == res[field], (key, field)
+                assert on_dask[key][field] == pytest.approx(res[field], rel=2e-6), (key, field)

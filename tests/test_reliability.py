@@ -77,7 +77,7 @@ def test_solver_panic_falls_back_to_a_certified_bound(monkeypatch, rng):
     monkeypatch.setattr(cvxpy.Problem, "solve", boom)                # every cvxpy backend
     M = crandn(rng, 5, 5)
     with pytest.warns(MuSolverWarning, match="LMI solver failed"):
-        r = mu_upper(M, [[1, 1]] * 5)
+        r = mu_upper(M, [[1, 1]] * 5, backend="clarabel")
     assert r.fallback and "FakePanic" in r.fallback
     assert r.verify()
     assert r.value <= mu_upper(M, [[1, 1]] * 5, method="osborne").value * (1 + 1e-9)
@@ -98,7 +98,8 @@ def test_sweep_survives_a_bad_point(monkeypatch):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MuSolverWarning)
         # a mixed structure: complex ones are usually certified by the dual without any full SDP
-        res = mu_sweep(G, [[-1, 0], [1, 1]], np.logspace(-1, 1, 5), executor="serial", refine=False, polish=0)
+        res = mu_sweep(G, [[-1, 0], [1, 1]], np.logspace(-1, 1, 5), executor="serial", refine=False, polish=0,
+                       upper_options={"backend": "clarabel"})
     assert 0 in res.fallback_points and res.verify()
 
 
@@ -116,7 +117,7 @@ def test_nonoptimal_status_is_not_trusted_blindly(monkeypatch, rng):
     M = crandn(rng, 4, 4)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MuSolverWarning)
-        r = mu_upper(M, [[1, 1]] * 4)
+        r = mu_upper(M, [[1, 1]] * 4, backend="clarabel")
     assert r.verify()
 
 

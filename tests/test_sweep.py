@@ -53,7 +53,7 @@ def test_first_order_loop_with_one_real_parameter():
     np.testing.assert_allclose(resc.upper, k / np.abs(1j * w[1:] + a), rtol=1e-7)
 
 
-def test_process_pool_and_dask_give_identical_results():
+def test_process_pool_and_dask_agree_with_serial():
     G = _lightly_damped()
     G = control.append(G, control.ss([[-1.0]], [[1.0]], [[0.5]], [[0.0]]))
     w = np.logspace(-1, 1, 16)
@@ -62,14 +62,16 @@ def test_process_pool_and_dask_give_identical_results():
         warnings.simplefilter("ignore")
         serial = mu_sweep(G, blk, w, executor="serial", refine=False)
         pooled = mu_sweep(G, blk, w, executor="auto", refine=False)
-    # exact on purpose: the same code and libraries, only in other processes of this environment
-    np.testing.assert_array_equal(serial.upper, pooled.upper)
+    # Other processes get other chunks of the stack, and the structured solver's batched products round
+    # differently with the batch size, which can move a stopping decision: every bound is within rtol = 1e-6
+    # of the same LMI optimum, so the upper bounds agree to 2e-6. The lower bounds are computed per point.
+    np.testing.assert_allclose(serial.upper, pooled.upper, rtol=2e-6)
     np.testing.assert_array_equal(serial.lower, pooled.lower)
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         dsk = mu_sweep(G, blk, w, executor=client.get_executor(), refine=False)
-    np.testing.assert_array_equal(serial.upper, dsk.upper)
+    np.testing.assert_allclose(serial.upper, dsk.upper, rtol=2e-6)
     np.testing.assert_array_equal(serial.lower, dsk.lower)
 
 
