@@ -92,6 +92,25 @@ class _Layout:
         self.nf = n - 1
         self.nv = self.nf + self.nr + 1
         self.m = s.m
+        self.triples = self._triples(s.p, s.m)
+
+    def _triples(self, p: int, m: int):
+        """The coefficient matrices ``Φ_a`` of :class:`_Pencil` as entries ``(u, v, φ)`` with their variable
+        (``agg``: entries × variables) and ``φφᵀ``."""
+        u, v, phi, var = [], [], [], []
+        for i in range(self.nf):  # the fixed p_n is part of the constant term (see _Pencil.assemble)
+            for w in np.flatnonzero(self.wind[i]):
+                u.append(w); v.append(w); phi.append(1.0); var.append(i)  # noqa: E702
+            for zz in np.flatnonzero(self.zind[i]):
+                u.append(m + zz); v.append(m + zz); phi.append(-1.0); var.append(i)  # noqa: E702
+        for j, (zk, wk) in enumerate(zip(self.zk, self.wk)):
+            u += [m + zk, wk]; v += [wk, m + zk]; phi += [-1j, 1j]; var += [self.nf + j] * 2  # noqa: E702
+        for w in range(m):
+            u.append(w); v.append(w); phi.append(1.0); var.append(self.nv - 1)  # noqa: E702
+        phi = np.array(phi, complex)
+        agg = np.zeros((len(u), self.nv))
+        agg[np.arange(len(u)), var] = 1.0
+        return np.array(u), np.array(v), phi, agg, phi[:, None] * phi[None, :]
 
 
 def _herm(X):
@@ -109,22 +128,7 @@ class _Pencil:
     def __init__(self, Mh: np.ndarray, lay: _Layout):
         self.Mh, self.lay = Mh, lay
         self.MhH = np.conj(np.swapaxes(Mh, -1, -2))
-        K, p, m = Mh.shape
-        u, v, phi, var = [], [], [], []
-        for i in range(lay.nf):  # the fixed p_n is part of the constant term (see assemble)
-            for w in np.flatnonzero(lay.wind[i]):
-                u.append(w); v.append(w); phi.append(1.0); var.append(i)  # noqa: E702
-            for zz in np.flatnonzero(lay.zind[i]):
-                u.append(m + zz); v.append(m + zz); phi.append(-1.0); var.append(i)  # noqa: E702
-        for j, (zk, wk) in enumerate(zip(lay.zk, lay.wk)):
-            u += [m + zk, wk]; v += [wk, m + zk]; phi += [-1j, 1j]; var += [lay.nf + j] * 2  # noqa: E702
-        for w in range(m):
-            u.append(w); v.append(w); phi.append(1.0); var.append(lay.nv - 1)  # noqa: E702
-        self.u, self.v = np.array(u), np.array(v)
-        self.phi = np.array(phi, complex)
-        self.agg = np.zeros((len(u), lay.nv))
-        self.agg[np.arange(len(u)), var] = 1.0
-        self.pp = self.phi[:, None] * self.phi[None, :]
+        self.u, self.v, self.phi, self.agg, self.pp = lay.triples
 
     def hat(self, X: np.ndarray) -> np.ndarray:
         """``Uᴴ X U`` (K, m+p, m+p) for X (K, m, m)."""
@@ -144,10 +148,11 @@ class _Pencil:
         T = np.real(self.pp * Zg * np.swapaxes(Sg, -1, -2))
         return self.agg.T @ T @ self.agg
 
-    def assemble(self, y: np.ndarray) -> np.ndarray:
-        """``S(y) = S_{p_n} + Σ_a y_a S_a`` (K, m, m), the fixed ``p_n = 1`` included."""
+    def assemble(self, y: np.ndarray, constant: bool = True) -> np.ndarray:
+        """``S(y) = S_{p_n} + Σ_a y_a S_a`` (K, m, m), the fixed ``p_n = 1`` included unless ``constant`` is
+        False (the linear part alone: a search direction's ``dS``)."""
         lay = self.lay
-        pfull = np.concatenate([y[:, : lay.nf], np.ones((len(y), 1))], axis=1)
+        pfull = np.concatenate([y[:, : lay.nf], np.full((len(y), 1), 1.0 if constant else 0.0)], axis=1)
         pz = pfull @ lay.zind
         pw = pfull @ lay.wind + y[:, -1:]
         S = -(self.MhH @ (pz[:, :, None] * self.Mh))
@@ -181,9 +186,9 @@ def _box(lay: _Layout, g0: np.ndarray):
     return A, h
 
 
-def _max_step(Lc: np.ndarray, D: np.ndarray) -> np.ndarray:
-    """Largest α ≤ 1 with ``X + αD ⪰ 0`` for ``X = Lc Lcᴴ`` (batched): from ``λ_min(Lc⁻¹ D Lc⁻ᴴ)``."""
-    Li = np.linalg.inv(Lc)
+def _max_step(Li: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """Largest α ≤ 1 with ``X + αD ⪰ 0`` for ``X = Lc Lcᴴ``, given ``Li = Lc⁻¹`` (batched): from
+    ``λ_min(Lc⁻¹ D Lc⁻ᴴ)``."""
     ev = np.linalg.eigvalsh(_herm(Li @ D @ np.conj(np.swapaxes(Li, -1, -2))))[:, 0]
     with np.errstate(divide="ignore"):
         return np.where(ev < 0, np.minimum(1.0, -1.0 / ev), 1.0)
@@ -251,6 +256,7 @@ def _ipm(pen: _Pencil, A: np.ndarray, h: np.ndarray, y0: np.ndarray, tol: np.nda
         y_good[idx], Z_good[idx] = y[idx], Zi
         Ci = np.linalg.solve(Cs, eye)
         Sinv = np.conj(np.swapaxes(Ci, -1, -2)) @ Ci
+        Lzi = np.linalg.solve(Lz, eye)
         Zh = P.hat(Zi)
         rp = P.adjoint(Zh) + zi @ A - e_t
         gap = np.real(np.einsum("kij,kji->k", Zi, S)) + np.sum(zi * s, axis=1)
@@ -264,8 +270,8 @@ def _ipm(pen: _Pencil, A: np.ndarray, h: np.ndarray, y0: np.ndarray, tol: np.nda
             keep = ~done
             if not np.any(keep):
                 break
-            idx, S, s, Zi, zi, Cs, Lz, Sinv, Zh, gap = (
-                x[keep] for x in (idx, S, s, Zi, zi, Cs, Lz, Sinv, Zh, gap))
+            idx, S, s, Zi, zi, Ci, Lzi, Sinv, Zh, gap = (
+                x[keep] for x in (idx, S, s, Zi, zi, Ci, Lzi, Sinv, Zh, gap))
             P = pen.subset(idx)
         iters[idx] += 1
         mu = gap / nu
@@ -275,7 +281,7 @@ def _ipm(pen: _Pencil, A: np.ndarray, h: np.ndarray, y0: np.ndarray, tol: np.nda
 
         def direction(rhs, corr_main=None, corr_lp=None, sigma_mu=None):
             dy = np.linalg.solve(H, rhs[..., None])[..., 0]
-            dS = P.assemble(dy) - P.assemble(np.zeros_like(dy))  # linear part only (no constant term)
+            dS = P.assemble(dy, constant=False)
             ds = dy @ A.T
             dZ = -Zi - Zi @ dS @ Sinv
             dz = -zi - zi * ds / s
@@ -291,8 +297,8 @@ def _ipm(pen: _Pencil, A: np.ndarray, h: np.ndarray, y0: np.ndarray, tol: np.nda
         # H dy = −e_t + σμ 𝒜'(S⁻¹) − 𝒜'(dZ_p dS_p S⁻¹) with 𝒜'(X)_a = tr(S_a X) + A_aᵀ x
         try:
             dy, dS, ds, dZ, dz = direction(np.broadcast_to(-e_t, (len(idx), nv)))
-            ap = np.minimum(_max_step(Lz, dZ), _max_step_lp(zi, dz))
-            ad = np.minimum(_max_step(Cs, dS), _max_step_lp(s, ds))
+            ap = np.minimum(_max_step(Lzi, dZ), _max_step_lp(zi, dz))
+            ad = np.minimum(_max_step(Ci, dS), _max_step_lp(s, ds))
             g_aff = (np.real(np.einsum("kij,kji->k", Zi + ap[:, None, None] * dZ, S + ad[:, None, None] * dS))
                      + np.sum((zi + ap[:, None] * dz) * (s + ad[:, None] * ds), axis=1))
             sigma = np.clip((g_aff / np.maximum(gap, 1e-300)) ** 3, 0.0, 1.0)
@@ -300,8 +306,8 @@ def _ipm(pen: _Pencil, A: np.ndarray, h: np.ndarray, y0: np.ndarray, tol: np.nda
             cl = dz * ds / s
             rhs2 = -e_t[None] + (sigma * mu)[:, None] * ASinv - (P.adjoint(P.hat(cm)) + cl @ A)
             dy, dS, ds, dZ, dz = direction(rhs2, cm, cl, sigma * mu)
-            ap = STEP_TO_BOUNDARY * np.minimum(_max_step(Lz, dZ), _max_step_lp(zi, dz))
-            ad = STEP_TO_BOUNDARY * np.minimum(_max_step(Cs, dS), _max_step_lp(s, ds))
+            ap = STEP_TO_BOUNDARY * np.minimum(_max_step(Lzi, dZ), _max_step_lp(zi, dz))
+            ad = STEP_TO_BOUNDARY * np.minimum(_max_step(Ci, dS), _max_step_lp(s, ds))
         except np.linalg.LinAlgError:
             ok[idx] = False
             active[idx] = False
@@ -312,8 +318,6 @@ def _ipm(pen: _Pencil, A: np.ndarray, h: np.ndarray, y0: np.ndarray, tol: np.nda
             active[idx[~fin]] = False
             ap, ad = np.where(fin, ap, 0.0), np.where(fin, ad, 0.0)
             dy, dZ, dz = np.nan_to_num(dy), np.nan_to_num(dZ), np.nan_to_num(dz)
-        if _DEBUG:
-            print(f"    it ap {ap[0]:.3f} ad {ad[0]:.3f} gap {gap[0]:.2e} res {np.max(np.abs(rp[0])) if len(rp)==len(idx) else -1:.2e} sig {sigma[0]:.2e} t {y[idx[0], -1]:.4e}")
         y[idx] += ad[:, None] * dy
         Z[idx] = _herm(Zi + ap[:, None, None] * dZ)
         z[idx] = zi + ap[:, None] * dz
@@ -425,6 +429,7 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
     steps = np.zeros(K, int)
     iters = np.zeros(K, int)
     retried = np.zeros(K, bool)
+    t_prev = np.ones(K)
     active = np.isfinite(beta) & (beta > 0)
     for k in np.flatnonzero(~active):
         status[k] = "no finite start"
@@ -451,13 +456,17 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
         gt = g[idx] / d[idx][:, lay.real] ** 2 / beta[idx][:, None] if lay.nr else g[idx]
         pen = _Pencil(Mh, lay)
         A, h = _box(lay, gt)
-        y0 = np.concatenate([np.ones((len(idx), lay.nf)), gt, np.ones((len(idx), 1))], axis=1)
+        # start t: λ_min(S) = t at the current point; near the optimum a small t starts the (perfectly
+        # centred) interior-point path at a small μ, which saves iterations
+        t0 = np.clip(10.0 * t_prev[idx], 1e-4, 1.0)[:, None]
+        y0 = np.concatenate([np.ones((len(idx), lay.nf)), gt, t0], axis=1)
         # accuracy of the step SDP (the IPM also loosens it while the step promises much); a point whose
         # last step found nothing to gain but no certificate either gets one step 100× tighter
         tol = np.where(retried[idx], 1e-4, 1e-2) * rtol
         y, Z, it, ok = _ipm(pen, A, h, y0, tol, t_end)
         iters[idx] += it
         t_star = y[:, -1]
+        t_prev[idx] = np.abs(t_star)
         # line search between the current point (p = 1, g̃) and the SDP's minimiser
         cands = []
         for f in FRACTIONS:
@@ -472,11 +481,10 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
             improved = v < 1.0 - 1e-14
             if improved:
                 p_f, g_f, _ = cands[jbest[j]]
-                dnew = d[k] * np.sqrt(p_f[j])
-                gnew = g_f[j] * beta[k] * d[k][lay.real] ** 2 if lay.nr else g[k]  # G = β_k D G̃ D, current D
-                beta_new = beta[k] * v
-            if improved:
-                d[k], g[k], beta[k] = dnew, gnew, beta_new
+                if lay.nr:
+                    g[k] = g_f[j] * beta[k] * d[k][lay.real] ** 2  # G = β_k D G̃ D with the current D
+                d[k] = d[k] * np.sqrt(p_f[j])
+                beta[k] *= v
             # the step's optimal dual is complementary to its minimiser, i.e. to the new point: it certifies
             # the new bound once that is (nearly) optimal
             if abs(t_star[j]) < CERTIFY_BELOW:  # a step still promising much leaves a point not yet optimal
