@@ -25,7 +25,7 @@ from .lmi import LmiOutcome, dinkelbach
 from .smooth import smooth_scalings
 from .results import BoundStack, LowerBound, UpperBound, certified_gap, check_lower_witness, stack
 from .structure import as_structure, BlockStructure
-from .upper import solve_stack as structured_solve, supports as structured_supports
+from .upper import Status as StructuredStatus, solve_stack as structured_solve, supports as structured_supports
 from .validation import as_matrix_stack, check_positive_float, check_positive_int
 
 UPPER_METHODS = ("lmi", "osborne", "perron")
@@ -34,7 +34,7 @@ BACKENDS = ("structured", "clarabel", "cvxpy", "cvxpy-scs")
 # (an optimum approached only as a real block's d → 0 and G → ∞) only without a certificate within
 # STALL_GAP: with one the general path measured no better (shuttle RP at 0.4 rad/s: the same bound, a
 # larger gap), without one it was 2.5% lower on a random 4-real-scalar case.
-_STRUCTURED_TROUBLE = ("interior-point failure", "no finite start")
+_STRUCTURED_TROUBLE = (StructuredStatus.FAILURE, StructuredStatus.NO_START)
 STALL_GAP = 1e-2
 
 
@@ -224,7 +224,7 @@ def _structured_stack(data, s, start, *, rtol, max_steps, time_limit, lows) -> l
         res = _finish(data[k], s, _rescale(sc, pr.nrm), "lmi", None, o.iterations, f"structured: {o.status}",
                       o.W, pr.sc_os, pr.nrm, backend="structured")
         out[k] = res
-        if o.status in _STRUCTURED_TROUBLE or (o.status.startswith("stalled")
+        if o.status in _STRUCTURED_TROUBLE or (o.status is StructuredStatus.STALLED
                                                and (res.gap is None or res.gap > STALL_GAP)):
             trouble.append(k)
     if trouble:

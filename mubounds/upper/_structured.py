@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 
@@ -37,7 +38,7 @@ from ..certificate import eig_slack
 from ..duality import dual_value, supports as _one_scaling_per_block
 from ..structure import BlockStructure
 
-__all__ = ["StructuredOutcome", "supports", "solve_stack"]
+__all__ = ["Status", "StructuredOutcome", "supports", "solve_stack"]
 
 # Box of each step in whitened coordinates: a step moves each p_i by at most this factor (d_i by its root).
 P_BOX = 100.0
@@ -58,6 +59,21 @@ def supports(s: BlockStructure) -> bool:
     return _one_scaling_per_block(s)
 
 
+class Status(str, Enum):
+    """Why the structured solver stopped at a point (the value is the message)."""
+
+    CONVERGED = "converged (dual certificate)"        # the bound is within rtol of the LMI optimum
+    STALLED = "stalled: no certificate within rtol"   # no step gains; the optimum needs G → ∞ (see the gap)
+    FAILURE = "interior-point failure"                # the first step failed: the start is all there is
+    NO_START = "no finite start"
+    MET_LOWER = "met lower bound"
+    TIME_LIMIT = "time limit"
+    MAX_STEPS = "max steps"
+
+    def __str__(self) -> str:
+        return self.value
+
+
 @dataclass(frozen=True)
 class StructuredOutcome:
     """One point's result, at unit ‖M‖ scale: ``d`` (per block, ``P = d²``), ``g`` (per real block, M's
@@ -70,7 +86,7 @@ class StructuredOutcome:
     value: float
     W: np.ndarray | None
     dual: float
-    status: str
+    status: Status
     steps: int
     iterations: int
 
@@ -425,25 +441,25 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
     beta = current_bound(np.arange(K))
     best_w: list = [None] * K
     best_dual = np.zeros(K)
-    status = ["max steps"] * K
+    status = [Status.MAX_STEPS] * K
     steps = np.zeros(K, int)
     iters = np.zeros(K, int)
     retried = np.zeros(K, bool)
     t_prev = np.ones(K)
     active = np.isfinite(beta) & (beta > 0)
     for k in np.flatnonzero(~active):
-        status[k] = "no finite start"
+        status[k] = Status.NO_START
     while np.any(active):
         idx = np.flatnonzero(active)
         met = beta[idx] <= lower[idx] * (1 + rtol)
         for k in idx[met]:
-            status[k], active[k] = "met lower bound", False
+            status[k], active[k] = Status.MET_LOWER, False
         idx = idx[~met]
         if idx.size == 0:
             break
         if time.perf_counter() > t_end:
             for k in idx:
-                status[k] = "time limit"
+                status[k] = Status.TIME_LIMIT
             break
         over = steps[idx] >= max_steps
         active[idx[over]] = False
@@ -492,12 +508,12 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
                 if W is not None and bd > best_dual[k]:
                     best_w[k], best_dual[k] = W, bd
             if best_dual[k] >= beta[k] * (1 - rtol):
-                status[k], active[k] = "converged (dual certificate)", False
+                status[k], active[k] = Status.CONVERGED, False
             elif not improved and not ok[j] and steps[k] == 1:
-                status[k], active[k] = "interior-point failure", False  # later: a stall at its accuracy limit
+                status[k], active[k] = Status.FAILURE, False  # later: a stall at its accuracy limit
             elif (t_star[j] > -rtol or not improved) and not retried[k]:
                 retried[k] = True
             elif t_star[j] > -rtol or not improved:
-                status[k], active[k] = "stalled: no certificate within rtol", False
+                status[k], active[k] = Status.STALLED, False
     return [StructuredOutcome(d[k].copy(), g[k].copy(), float(beta[k]), best_w[k], float(best_dual[k]), status[k],
                               int(steps[k]), int(iters[k])) for k in range(K)]
