@@ -130,11 +130,30 @@ def eig_slack(C: np.ndarray):
 _eig_slack = eig_slack
 
 
+def _pow2(x: float) -> float:
+    """A power of two of the order of ``x > 0`` (1 for 0 or non-finite): dividing by it is exact."""
+    if not np.isfinite(x) or x <= 0:
+        return 1.0
+    return float(np.ldexp(1.0, int(np.frexp(x)[1])))
+
+
+def well_scaled(M: np.ndarray, sc: Scalings) -> tuple[np.ndarray, Scalings, float]:
+    r"""``(M̂, ŝ, f)`` with ``M = f M̂`` and ``(P_z, P_w, G) = q (P̂_z, P̂_w, f Ĝ)``, ``f`` and ``q`` powers of two
+    bringing the largest entries of M and P near one. The LMI is homogeneous (``β(M; P, G) = f β(M̂; P̂, Ĝ)``)
+    and the divisions are exact, so a test on ``(M̂, ŝ)`` is the test on ``(M, sc)`` without the under- or
+    overflow that ``Mᴴ P M`` meets for entries far from one (1e-200 gave a bound 0 that verified)."""
+    f = _pow2(float(np.max(np.abs(M), initial=0.0)))
+    q = _pow2(max(float(np.max(np.abs(sc.pz), initial=0.0)), float(np.max(np.abs(sc.pw), initial=0.0))))
+    return M / f, Scalings(sc.pz / q, sc.pw / q, None if sc.g is None else sc.g / (q * f)), f
+
+
 def bound_from_scalings(M: np.ndarray, sc: Scalings) -> float:
     r"""The smallest ``β`` certified by the scalings: ``β² = λ_max(P_w^{-1/2} A P_w^{-1/2})`` with ``A`` from
     :func:`lmi_pencil`, plus the eigensolver's backward-error allowance, so the bound passes its own
-    re-check. Returns ``inf`` if ``P_w`` is not positive definite (no certificate).
+    re-check; computed on :func:`well_scaled` data and rescaled exactly. Returns ``inf`` if ``P_w`` is not
+    positive definite (no certificate).
     """
+    M, sc, f = well_scaled(M, sc)
     try:
         C = _whitened(M, sc)
         lam = float(np.linalg.eigvalsh(C)[-1])
@@ -142,14 +161,19 @@ def bound_from_scalings(M: np.ndarray, sc: Scalings) -> float:
         return float("inf")
     if not np.isfinite(lam):
         return float("inf")
-    return float(np.sqrt(max(lam + _eig_slack(C), 0.0))) * (1.0 + ROUND_UP)
+    return f * float(np.sqrt(max(lam + _eig_slack(C), 0.0))) * (1.0 + ROUND_UP)
 
 
 def lmi_max_eig(M: np.ndarray, sc: Scalings, beta: float) -> tuple[float, float]:
-    """``(λ_max(P_w^{-1/2}(A − β² P_w)P_w^{-1/2}), allowance)``: the normalised LMI residual (≤ 0 when β
-    is certified) and the rounding allowance of that eigenvalue computation."""
+    """``(λ_max(P_w^{-1/2}(A − β² P_w)P_w^{-1/2}) / β², allowance / β²)`` on :func:`well_scaled` data: the LMI
+    residual relative to β² (≤ 0 when β is certified) and the rounding allowance of that eigenvalue
+    computation, both scale-free."""
+    M, sc, f = well_scaled(M, sc)
+    b2 = (beta / f) ** 2
     C = _whitened(M, sc)
-    return float(np.linalg.eigvalsh(C)[-1]) - beta**2, _eig_slack(C)
+    if not b2 > 0:
+        return float(np.linalg.eigvalsh(C)[-1]) - b2, _eig_slack(C)
+    return (float(np.linalg.eigvalsh(C)[-1]) - b2) / b2, _eig_slack(C) / b2
 
 
 def scalings_commute(s: BlockStructure, sc: Scalings, tol: float = 1e-8) -> tuple[bool, str]:
@@ -211,7 +235,8 @@ def check_upper_certificate(M: np.ndarray, s: BlockStructure, sc: Scalings, beta
                             tol: float = 1e-7) -> CertificateCheck:
     r"""Independent re-check: scalings structured, ``P_w ≻ 0`` and
     ``λ_max(P_w^{-1/2}(Mᴴ P_z M + j(Mᴴ G − Gᴴ M) − β² P_w)P_w^{-1/2}) ≤ tol·β² + ε``, ε the rounding
-    allowance of the eigenvalue computation (a few ulps of the whitened matrix's norm)."""
+    allowance of the eigenvalue computation (a few ulps of the whitened matrix's norm), evaluated on
+    :func:`well_scaled` data (``max_eig`` is the residual relative to β²)."""
     ok_s, why = scalings_commute(s, sc)
     if not ok_s:
         return CertificateCheck(False, False, float("nan"), float("nan"), why)
@@ -220,6 +245,6 @@ def check_upper_certificate(M: np.ndarray, s: BlockStructure, sc: Scalings, beta
     except np.linalg.LinAlgError:
         return CertificateCheck(False, True, float("nan"), float("nan"), "P_w is not positive definite")
     rec = bound_from_scalings(M, sc)
-    # The residual is in units of β² (P_w-normalised); allow the eigensolver's rounding of the terms.
-    ok = bool(ev <= tol * beta**2 + slack)
+    # The residual is relative to β² (P_w-normalised, scale-free); allow the eigensolver's rounding.
+    ok = bool(ev <= (tol if beta > 0 else 0.0) + slack)
     return CertificateCheck(ok, True, ev, rec, "" if ok else f"LMI residual {ev:.3g} > 0 at β = {beta:.6g}")

@@ -222,7 +222,9 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
         d = np.where(wd > 0, 1.0 / np.sqrt(np.where(wd > 0, wd, 1.0)), 1.0)
     dz, dw = d[s.z_block], d[s.w_block]
     Wt = _psd_part(dw[:, None] * W * dw[None, :])
-    Mt = dz[:, None] * M / dw[None, :]
+    # and M divided by a power of two near its largest entry (exact): z_i of 1e-200 entries would underflow
+    f = float(np.ldexp(1.0, int(np.frexp(float(np.max(np.abs(M), initial=0.0)) or 1.0)[1])))
+    Mt = dz[:, None] * (M / f) / dw[None, :]
     tr = float(np.real(np.trace(Wt)))
     if not np.isfinite(tr) or tr <= 0:
         return None
@@ -243,7 +245,7 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
     ratio = float(np.min(z[act] / w[act]))
     Wm = Wt / dw[:, None] / dw[None, :]  # the projected certificate back in M's coordinates
     Wm = Wm / float(np.real(np.trace(Wm)))
-    return DualBound(float(np.sqrt(max(ratio, 0.0))), Wm, W.shape[0] if rank is None else rank, res)
+    return DualBound(f * float(np.sqrt(max(ratio, 0.0))), Wm, W.shape[0] if rank is None else rank, res)
 
 
 def _certifies(db: DualBound | None, beta: float, rtol: float) -> bool:

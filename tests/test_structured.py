@@ -121,3 +121,44 @@ def test_repeated_scalars_use_the_general_path(rng):
     M = _random_stack(rng, blk, 1)[0]
     r = mu_upper(M, blk)
     assert r.backend == "clarabel" and r.verify()
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_homogeneous_from_1e_minus_300_to_1e300(kind):
+    """μ(αM) = αμ(M) for α from 1e-300 to 1e300, and each bound verifies: the bound and its re-check are
+    computed on data divided by a power of two (exact), so Mᴴ P M can neither underflow to a bound 0 that
+    verifies nor overflow to inf (seeded random matrices of every structure kind)."""
+    blk = KINDS[kind]
+    rng = np.random.default_rng(300 + len(kind))
+    for M in _random_stack(rng, blk, 3):
+        base = mu_upper(M, blk)
+        assert base.value > 0
+        for alpha in (1e-300, 1e-200, 1e-100, 1e100, 1e200, 1e300):
+            r = mu_upper(alpha * M, blk)
+            assert r.verify() and r.fallback is None, (kind, alpha)
+            # αM/‖αM‖ and M/‖M‖ differ by rounding, which can move a stopping decision: both bounds are
+            # within their certified gaps (≤ rtol = 1e-6 where certified) of the same optimum
+            tol = 2e-6 + sum(g if g is not None and g > 1e-6 else 0.0 for g in (base.gap, r.gap))
+            assert r.value == pytest.approx(alpha * base.value, rel=tol), (kind, alpha)
+    tiny = mu_upper(np.array([[1e-200]]), [[1, 0]])
+    assert tiny.value == pytest.approx(1e-200, rel=1e-8) and tiny.verify()
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_invariant_under_scalings_spanning_16_decades(kind):
+    """μ(D M D⁻¹) = μ(M) for structure-commuting D with entries spread over 4 to 16 decades: to 1e-6 where
+    both are certified within rtol, otherwise within the gap the results prove (an optimum only approached
+    as G → ∞, pure real structures)."""
+    blk = KINDS[kind]
+    s = as_structure(blk)
+    rng = np.random.default_rng(1600 + len(kind))
+    for M in _random_stack(rng, blk, 4):
+        base = mu_upper(M, blk)
+        for decades in (4, 8, 12, 16):
+            d = 10.0 ** rng.uniform(-decades / 2, decades / 2, len(s))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", MuSolverWarning)
+                r = mu_upper(d[s.z_block][:, None] * M / d[s.w_block][None, :], blk)
+            tol = 1e-6 + max(base.gap if base.gap is not None else 1.0, r.gap if r.gap is not None else 1.0,
+                             0.0) * (base.gap is None or r.gap is None or base.gap > 1e-6 or r.gap > 1e-6)
+            assert r.verify() and r.value == pytest.approx(base.value, rel=tol), (kind, decades)
