@@ -30,12 +30,11 @@ from .validation import as_matrix_stack, check_positive_float, check_positive_in
 
 UPPER_METHODS = ("lmi", "osborne", "perron")
 BACKENDS = ("structured", "clarabel", "cvxpy", "cvxpy-scs")
-# Statuses of the structured solver after which the general (Clarabel) path is tried as well; a stall
-# (an optimum approached only as a real block's d → 0 and G → ∞) only without a certificate within
-# STALL_GAP: with one the general path measured no better (shuttle RP at 0.4 rad/s: the same bound, a
-# larger gap), without one it was 2.5% lower on a random 4-real-scalar case.
+# Statuses of the structured solver after which the general (Clarabel) path is tried as well. A stall (an
+# optimum approached only as a real block's d → 0 and G → ∞) is not one: there the general path found the
+# same bound on 300 random real-scalar problems and at most 8.7e-5 lower on the shuttle's real robust-
+# stability sweep, for 80% of that sweep's time (docs/decisions/0001).
 _STRUCTURED_TROUBLE = (StructuredStatus.FAILURE, StructuredStatus.NO_START)
-STALL_GAP = 1e-2
 
 
 def _rescale(sc: Scalings, factor: float) -> Scalings:
@@ -224,8 +223,7 @@ def _structured_stack(data, s, start, *, rtol, max_steps, time_limit, lows) -> l
         res = _finish(data[k], s, _rescale(sc, pr.nrm), "lmi", None, o.iterations, f"structured: {o.status}",
                       o.W, pr.sc_os, pr.nrm, backend="structured")
         out[k] = res
-        if o.status in _STRUCTURED_TROUBLE or (o.status is StructuredStatus.STALLED
-                                               and (res.gap is None or res.gap > STALL_GAP)):
+        if o.status in _STRUCTURED_TROUBLE:
             trouble.append(k)
     if trouble:
         # the general path as a cross-check where the structured solver could not prove its bound

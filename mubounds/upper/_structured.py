@@ -103,9 +103,15 @@ class _Layout:
         self.zk = np.array([s.z_slice(i).start for i in self.real], int)
         self.wk = np.array([s.w_slice(i).start for i in self.real], int)
         self.nr = len(self.real)
-        # Variables: p_1 … p_{n−1} (p_n = 1 fixes the scale: the bound is homogeneous in the scalings),
-        # the g's, and t.
+        # Variables: the p's of all blocks but one, the g's, and t; the bound is homogeneous in the scalings,
+        # so their scale is fixed by tr P̃_w = m: p_fix = (m − Σ_{i≠fix} r_i p_i)/r_fix (r_i = block i's
+        # columns of M). (Fixing p_fix = 1 instead made the steps shrink one block against all the others in
+        # a long linear phase: 6–7 steps on real robust-stability points instead of 5–6.)
         self.nf = n - 1
+        self.r = self.wind.sum(axis=1)
+        # the dependent block: the one with the fewest rows and columns (its terms join every free p's)
+        self.fix = int(max(range(n), key=lambda i: (-(self.r[i] + self.zind[i].sum()), i)))
+        self.free = np.array([i for i in range(n) if i != self.fix], int)
         self.nv = self.nf + self.nr + 1
         self.m = s.m
         self.triples = self._triples(s.p, s.m)
@@ -114,19 +120,36 @@ class _Layout:
         """The coefficient matrices ``Φ_a`` of :class:`_Pencil` as entries ``(u, v, φ)`` with their variable
         (``agg``: entries × variables) and ``φφᵀ``."""
         u, v, phi, var = [], [], [], []
-        for i in range(self.nf):  # the fixed p_n is part of the constant term (see _Pencil.assemble)
-            for w in np.flatnonzero(self.wind[i]):
-                u.append(w); v.append(w); phi.append(1.0); var.append(i)  # noqa: E702
-            for zz in np.flatnonzero(self.zind[i]):
-                u.append(m + zz); v.append(m + zz); phi.append(-1.0); var.append(i)  # noqa: E702
+        fixed = []  # entries of p_fix's terms, which each free p carries with its own factor −∂p_fix/∂p_i
+        for i in range(self.nf):  # p_i, and p_fix's dependence on it (its constant part: _Pencil.assemble)
+            for blk, coef in ((self.free[i], 1.0), (self.fix, -1.0)):
+                for w in np.flatnonzero(self.wind[blk]):
+                    u.append(w); v.append(w); phi.append(coef); var.append(i); fixed.append(blk == self.fix)  # noqa: E702
+                for zz in np.flatnonzero(self.zind[blk]):
+                    u.append(m + zz); v.append(m + zz); phi.append(-coef); var.append(i); fixed.append(blk == self.fix)  # noqa: E702
         for j, (zk, wk) in enumerate(zip(self.zk, self.wk)):
             u += [m + zk, wk]; v += [wk, m + zk]; phi += [-1j, 1j]; var += [self.nf + j] * 2  # noqa: E702
+            fixed += [False, False]
         for w in range(m):
-            u.append(w); v.append(w); phi.append(1.0); var.append(self.nv - 1)  # noqa: E702
+            u.append(w); v.append(w); phi.append(1.0); var.append(self.nv - 1); fixed.append(False)  # noqa: E702
         phi = np.array(phi, complex)
         agg = np.zeros((len(u), self.nv))
         agg[np.arange(len(u)), var] = 1.0
-        return np.array(u), np.array(v), phi, agg, phi[:, None] * phi[None, :]
+        return np.array(u), np.array(v), phi, agg, np.array(fixed, bool), np.array(var, int)
+
+    def normalisation(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(rfix, c0)`` of the normalisation ``Σ_i ω_i p_i = Σ_i ω_i`` per point (ω (K, n) > 0):
+        ``p_fix = c0 − Σ_{i≠fix} rfix_i p_i``."""
+        wf = omega[:, self.fix]
+        return omega[:, self.free] / wf[:, None], omega.sum(axis=1) / wf
+
+    def full_p(self, yp: np.ndarray, rfix: np.ndarray, c0: np.ndarray, constant: bool = True) -> np.ndarray:
+        """All blocks' p (K, n) from the free ones (K, n − 1): ``p_fix = c0 − Σ rfix_i p_i`` (without ``c0``
+        for a search direction)."""
+        out = np.empty((len(yp), self.n_blocks))
+        out[:, self.free] = yp
+        out[:, self.fix] = (c0 if constant else 0.0) - np.sum(yp * rfix, axis=1)
+        return out
 
 
 def _herm(X):
@@ -141,10 +164,14 @@ class _Pencil:
     ``−j/+j`` at the (z_k, w_k)/(w_k, z_k) places for ``g_k``, ``+1`` on all w-columns for ``t``. So every
     trace ``tr(S_a X)`` and the whole Schur complement come from ``X̂ = Uᴴ X U`` alone."""
 
-    def __init__(self, Mh: np.ndarray, lay: _Layout):
-        self.Mh, self.lay = Mh, lay
+    def __init__(self, Mh: np.ndarray, lay: _Layout, rfix: np.ndarray, c0: np.ndarray):
+        self.Mh, self.lay, self.rfix, self.c0 = Mh, lay, rfix, c0
         self.MhH = np.conj(np.swapaxes(Mh, -1, -2))
-        self.u, self.v, self.phi, self.agg, self.pp = lay.triples
+        self.u, self.v, phi, self.agg, fixed, var = lay.triples
+        mult = np.ones((len(Mh), len(phi)))
+        mult[:, fixed] = rfix[:, var[fixed]]
+        self.phi = phi[None] * mult                          # (K, T): per point through the normalisation
+        self.pp = self.phi[:, :, None] * self.phi[:, None, :]
 
     def hat(self, X: np.ndarray) -> np.ndarray:
         """``Uᴴ X U`` (K, m+p, m+p) for X (K, m, m)."""
@@ -168,7 +195,7 @@ class _Pencil:
         """``S(y) = S_{p_n} + Σ_a y_a S_a`` (K, m, m), the fixed ``p_n = 1`` included unless ``constant`` is
         False (the linear part alone: a search direction's ``dS``)."""
         lay = self.lay
-        pfull = np.concatenate([y[:, : lay.nf], np.full((len(y), 1), 1.0 if constant else 0.0)], axis=1)
+        pfull = lay.full_p(y[:, : lay.nf], self.rfix, self.c0, constant)
         pz = pfull @ lay.zind
         pw = pfull @ lay.wind + y[:, -1:]
         S = -(self.MhH @ (pz[:, :, None] * self.Mh))
@@ -184,21 +211,25 @@ class _Pencil:
         out = object.__new__(_Pencil)
         out.__dict__.update(self.__dict__)
         out.Mh, out.MhH = self.Mh[keep], self.MhH[keep]
+        out.rfix, out.c0, out.phi, out.pp = self.rfix[keep], self.c0[keep], self.phi[keep], self.pp[keep]
         return out
 
 
-def _box(lay: _Layout, g0: np.ndarray):
-    """The box rows ``s = h + A y ≥ 0``: ``A`` (L, nv) shared, ``h`` (K, L) per point."""
+def _box(lay: _Layout, g0: np.ndarray, rfix: np.ndarray, c0: np.ndarray):
+    """The box rows ``s = h + A y ≥ 0`` per point: ``A`` (K, L, nv), ``h`` (K, L)."""
     n, nr = lay.nf, lay.nr
-    L = 2 * n + 2 * nr
-    A = np.zeros((L, lay.nv))
-    A[np.arange(n), np.arange(n)] = 1.0            # p_i − 1/c ≥ 0
-    A[n + np.arange(n), np.arange(n)] = -1.0       # c − p_i ≥ 0
-    A[2 * n + np.arange(nr), n + np.arange(nr)] = -1.0          # γ − g ≥ 0
-    A[2 * n + nr + np.arange(nr), n + np.arange(nr)] = 1.0      # γ + g ≥ 0
     K = g0.shape[0]
+    L = 2 * n + 2 + 2 * nr
+    A = np.zeros((K, L, lay.nv))
+    A[:, np.arange(n), np.arange(n)] = 1.0            # p_i − 1/c ≥ 0
+    A[:, n + np.arange(n), np.arange(n)] = -1.0       # c − p_i ≥ 0
+    A[:, 2 * n, :n] = -rfix                           # p_fix − 1/c ≥ 0, p_fix = c0 − Σ rfix_i p_i
+    A[:, 2 * n + 1, :n] = rfix                        # c − p_fix ≥ 0
+    A[:, 2 * n + 2 + np.arange(nr), n + np.arange(nr)] = -1.0          # γ − g ≥ 0
+    A[:, 2 * n + 2 + nr + np.arange(nr), n + np.arange(nr)] = 1.0      # γ + g ≥ 0
     gam = np.maximum(G_BOX, G_GROW * np.abs(g0))
-    h = np.concatenate([np.full((K, n), -1.0 / P_BOX), np.full((K, n), P_BOX), gam, gam], axis=1)
+    h = np.concatenate([np.full((K, n), -1.0 / P_BOX), np.full((K, n), P_BOX),
+                        (c0 - 1.0 / P_BOX)[:, None], (P_BOX - c0)[:, None], gam, gam], axis=1)
     return A, h
 
 
@@ -225,14 +256,14 @@ def _ipm(pen: _Pencil, A: np.ndarray, h: np.ndarray, y0: np.ndarray, tol: np.nda
     Returns ``(y, Z, iterations, ok)``; ``ok`` False where a factorisation failed."""
     K, nv = y0.shape
     m = pen.lay.m
-    L = A.shape[0]
+    L = A.shape[1]
     e_t = np.zeros(nv)
     e_t[-1] = 1.0  # the primal equalities tr(S_a Z) + A_aᵀ z = e_t (𝒜(Z) = b with b = −e_t, F = −S)
     y = y0.copy()
     # a perfectly centred start for the given y: Z = μ₀ S⁻¹, z = μ₀/s, with tr Z + … of order one
     S0 = pen.assemble(y)
     S0inv = np.linalg.inv(S0)
-    s0 = h + y @ A.T
+    s0 = h + np.einsum("kla,ka->kl", A, y)
     mu0 = 1.0 / np.real(np.einsum("kii->k", S0inv))
     Z = _herm(mu0[:, None, None] * S0inv)
     z = mu0[:, None] / s0
@@ -248,7 +279,8 @@ def _ipm(pen: _Pencil, A: np.ndarray, h: np.ndarray, y0: np.ndarray, tol: np.nda
             break
         P = pen.subset(idx) if idx.size < K else pen
         S = P.assemble(y[idx])
-        s = h[idx] + y[idx] @ A.T
+        Ai = A[idx]
+        s = h[idx] + np.einsum("kla,ka->kl", Ai, y[idx])
         Zi, zi = Z[idx], z[idx]
         try:
             Cs = np.linalg.cholesky(S)
@@ -274,7 +306,7 @@ def _ipm(pen: _Pencil, A: np.ndarray, h: np.ndarray, y0: np.ndarray, tol: np.nda
         Sinv = np.conj(np.swapaxes(Ci, -1, -2)) @ Ci
         Lzi = np.linalg.solve(Lz, eye)
         Zh = P.hat(Zi)
-        rp = P.adjoint(Zh) + zi @ A - e_t
+        rp = P.adjoint(Zh) + np.einsum("kl,kla->ka", zi, Ai) - e_t
         gap = np.real(np.einsum("kij,kji->k", Zi, S)) + np.sum(zi * s, axis=1)
         # Accuracy the outer loop needs: the step's t to a fraction of its own size (a loose early step
         # still gives most of its decrease), and at the last step, where t → 0, the certificate to rtol.
@@ -286,19 +318,19 @@ def _ipm(pen: _Pencil, A: np.ndarray, h: np.ndarray, y0: np.ndarray, tol: np.nda
             keep = ~done
             if not np.any(keep):
                 break
-            idx, S, s, Zi, zi, Ci, Lzi, Sinv, Zh, gap = (
-                x[keep] for x in (idx, S, s, Zi, zi, Ci, Lzi, Sinv, Zh, gap))
+            idx, S, s, Zi, zi, Ci, Lzi, Sinv, Zh, gap, Ai = (
+                x[keep] for x in (idx, S, s, Zi, zi, Ci, Lzi, Sinv, Zh, gap, Ai))
             P = pen.subset(idx)
         iters[idx] += 1
         mu = gap / nu
         Sh = P.hat(Sinv)
-        H = P.schur(Zh, Sh) + np.einsum("la,kl,lb->kab", A, zi / s, A)
-        ASinv = P.adjoint(Sh) + (1.0 / s) @ A  # tr(S_a S⁻¹) + A_aᵀ s⁻¹
+        H = P.schur(Zh, Sh) + np.einsum("kla,kl,klb->kab", Ai, zi / s, Ai)
+        ASinv = P.adjoint(Sh) + np.einsum("kl,kla->ka", 1.0 / s, Ai)  # tr(S_a S⁻¹) + A_aᵀ s⁻¹
 
         def direction(rhs, corr_main=None, corr_lp=None, sigma_mu=None):
             dy = np.linalg.solve(H, rhs[..., None])[..., 0]
             dS = P.assemble(dy, constant=False)
-            ds = dy @ A.T
+            ds = np.einsum("kla,ka->kl", Ai, dy)
             dZ = -Zi - Zi @ dS @ Sinv
             dz = -zi - zi * ds / s
             if sigma_mu is not None:
@@ -320,7 +352,7 @@ def _ipm(pen: _Pencil, A: np.ndarray, h: np.ndarray, y0: np.ndarray, tol: np.nda
             sigma = np.clip((g_aff / np.maximum(gap, 1e-300)) ** 3, 0.0, 1.0)
             cm = dZ @ dS @ Sinv
             cl = dz * ds / s
-            rhs2 = -e_t[None] + (sigma * mu)[:, None] * ASinv - (P.adjoint(P.hat(cm)) + cl @ A)
+            rhs2 = -e_t[None] + (sigma * mu)[:, None] * ASinv - (P.adjoint(P.hat(cm)) + np.einsum("kl,kla->ka", cl, Ai))
             dy, dS, ds, dZ, dz = direction(rhs2, cm, cl, sigma * mu)
             ap = STEP_TO_BOUNDARY * np.minimum(_max_step(Lzi, dZ), _max_step_lp(zi, dz))
             ad = STEP_TO_BOUNDARY * np.minimum(_max_step(Ci, dS), _max_step_lp(s, ds))
@@ -446,6 +478,7 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
     iters = np.zeros(K, int)
     retried = np.zeros(K, bool)
     t_prev = np.ones(K)
+    omega = np.tile(lay.r, (K, 1))  # first normalisation: tr P̃_w = m
     active = np.isfinite(beta) & (beta > 0)
     for k in np.flatnonzero(~active):
         status[k] = Status.NO_START
@@ -470,8 +503,9 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
         dzk, dwk = dz_of(d[idx]), dw_of(d[idx])
         Mh = Mn[idx] * dzk[:, :, None] / dwk[:, None, :] / beta[idx][:, None, None]
         gt = g[idx] / d[idx][:, lay.real] ** 2 / beta[idx][:, None] if lay.nr else g[idx]
-        pen = _Pencil(Mh, lay)
-        A, h = _box(lay, gt)
+        rfix, c0 = lay.normalisation(omega[idx])
+        pen = _Pencil(Mh, lay, rfix, c0)
+        A, h = _box(lay, gt, rfix, c0)
         # start t: λ_min(S) = t at the current point; near the optimum a small t starts the (perfectly
         # centred) interior-point path at a small μ, which saves iterations
         t0 = np.clip(10.0 * t_prev[idx], 1e-4, 1.0)[:, None]
@@ -486,7 +520,7 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
         # line search between the current point (p = 1, g̃) and the SDP's minimiser
         cands = []
         for f in FRACTIONS:
-            p_f = 1.0 + f * (np.concatenate([y[:, : lay.nf], np.ones((len(idx), 1))], axis=1) - 1.0)
+            p_f = 1.0 + f * (lay.full_p(y[:, : lay.nf], rfix, c0) - 1.0)
             g_f = gt + f * (y[:, lay.nf: -1] - gt)
             cands.append((p_f, g_f, _bounds(Mh, lay, p_f, g_f)))
         vals = np.array([c[2] for c in cands])  # (F, K') in units of β_k
@@ -501,6 +535,10 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
                     g[k] = g_f[j] * beta[k] * d[k][lay.real] ** 2  # G = β_k D G̃ D with the current D
                 d[k] = d[k] * np.sqrt(p_f[j])
                 beta[k] *= v
+            # the next step's normalisation ⟨Z, P̃_w⟩ = const, the KKT condition of the pencil problem, with
+            # this step's dual carried to the next whitening (w_i scales with the step's p_i)
+            wz = np.real(np.diag(Z[j])) @ lay.wind.T * (p_f[j] if improved else 1.0)
+            omega[k] = np.maximum(wz, 1e-3 * max(float(wz.max()), 1e-300))
             # the step's optimal dual is complementary to its minimiser, i.e. to the new point: it certifies
             # the new bound once that is (nearly) optimal
             if abs(t_star[j]) < CERTIFY_BELOW:  # a step still promising much leaves a point not yet optimal
@@ -511,9 +549,10 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
                 status[k], active[k] = Status.CONVERGED, False
             elif not improved and not ok[j] and steps[k] == 1:
                 status[k], active[k] = Status.FAILURE, False  # later: a stall at its accuracy limit
-            elif (t_star[j] > -rtol or not improved) and not retried[k]:
-                retried[k] = True
-            elif t_star[j] > -rtol or not improved:
+            elif (t_star[j] > -rtol or v > 1.0 - 0.1 * rtol) and not retried[k]:
+                retried[k] = True  # the step predicts or achieves next to nothing: one more, tighter
+            elif t_star[j] > -rtol or v > 1.0 - 0.1 * rtol:
+                # an optimum approached only as G → ∞ gains ever less per step (seen: 10 steps of < 1e-6)
                 status[k], active[k] = Status.STALLED, False
     return [StructuredOutcome(d[k].copy(), g[k].copy(), float(beta[k]), best_w[k], float(best_dual[k]), status[k],
                               int(steps[k]), int(iters[k])) for k in range(K)]
