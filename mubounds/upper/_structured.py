@@ -10,19 +10,21 @@ Outer loop (generalised Dinkelbach): at the current scalings, whitened so that t
 ``β_k = 1`` (``M̃ = D_z M D_w⁻¹/β_k``), solve the step SDP in the variables ``y = (p, g, t)``
 
 .. math::  \min t \quad\text{s.t.}\quad S(y) = t I + P̃_w(p) - Ã(p, g) \succeq 0,\quad
-           c^{-1} \le p_i \le c,\quad |g_k| \le \gamma_k,
+           c^{-1} \le p_i \le c,\quad |g_k| \le \gamma_k,\quad \langle Z_{k-1}, P̃_w(p)\rangle = \text{const}
 
-(``t < 0`` at a feasible point means the scalings ``(p, g)`` certify a smaller β), and move to the best point
-of a short line search towards its minimiser. Each step SDP is solved by a dual-feasible primal-dual
-path-following method (HKM direction, Mehrotra predictor-corrector) in the complex Hermitian form:
-the Schur complement is ``H_ab = Re tr(F_a Z F_b S⁻¹)`` (plus the diagonal box terms), an (n×n) system for
-``n = #blocks + #real blocks + 1`` variables, and every point of the stack is stepped in the same vectorised
-operations, each with its own step lengths, converged points retired.
+(``t < 0`` at a feasible point means the scalings ``(p, g)`` certify a smaller β; the last equality fixes
+the scale of the homogeneous scalings with the previous step's dual), and move to the best point of a short
+line search towards its minimiser. Each step SDP is solved by a dual-feasible primal-dual path-following
+method (HKM direction, Mehrotra predictor-corrector) in the complex Hermitian form: the Schur complement
+``H_ab = Re tr(S_a Z S_b S⁻¹)`` (plus the box terms) is an (n×n) system for ``n = #blocks + #real blocks``
+variables, formed from ``Uᴴ Z U`` and ``Uᴴ S⁻¹ U`` on the shared low-rank basis of :class:`_Pencil`, and every
+point of the stack is stepped in the same vectorised operations, each with its own step lengths,
+converged points retired.
 
-The dual iterate ``Z ⪰ 0`` of the step SDP is the certificate :mod:`mubounds.duality` evaluates: projected
-exactly onto the G-orthogonality constraints (``⟨j(Mᴴ E_k − E_kᴴ M), W⟩ = 0``, a rounding-level correction
-of an interior ``Z``) and mapped to M's coordinates, ``β_dual(W) ≤ inf_{P,G} β``. The outer loop stops
-when ``β_dual ≥ β(1 − rtol)``: the returned scalings are then provably within ``rtol`` of the LMI optimum.
+The step's dual iterate is complementary to the step's minimiser, i.e. to the new point: corrected in its
+own metric to be exactly G-orthogonal (and, where it can be, to equalise the blocks' ratios) it is the
+certificate :mod:`mubounds.duality` evaluates, ``β_dual(W) ≤ inf_{P,G} β`` (:func:`_certificate`). A point
+stops when ``β_dual ≥ β(1 − rtol)``: its scalings are then provably within ``rtol`` of the LMI optimum.
 Nothing here is trusted: the caller recomputes the bound from the scalings and the gap from ``W``.
 """
 
