@@ -245,8 +245,7 @@ def _better(a: UpperBound, b: UpperBound) -> UpperBound:
     gaps = [(g, W) for g, W in gaps if g is not None]
     g, W = min(gaps, key=lambda t: t[0]) if gaps else (None, None)
     status = f"{a.solver_status}; general path ({b.backend}): {b.solver_status}"
-    return replace(best, gap=g, dual=W, solver_status=status, iterations=a.iterations + b.iterations,
-                   fallback=best.fallback)
+    return replace(best, gap=g, dual=W, solver_status=status, iterations=a.iterations + b.iterations)
 
 
 def mu_upper(M, blk, method: str = "lmi", *, backend: str = "structured", rtol: float = 1e-6,
