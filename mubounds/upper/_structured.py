@@ -400,11 +400,12 @@ def _bounds(Mh: np.ndarray, lay: _Layout, p: np.ndarray, g: np.ndarray) -> np.nd
     return out
 
 
-def _certificate(Mn: np.ndarray, s: BlockStructure, lay: _Layout, Mh: np.ndarray, Z: np.ndarray,
-                 dw: np.ndarray, beta_k: float, beta: float, rtol: float) -> tuple[np.ndarray | None, float]:
-    r"""A dual certificate for the bound ``beta`` of ``Mn`` from the step's dual iterate ``Z`` (in the step's
-    whitened coordinates, ``M̃ = D_z Mn D_w⁻¹/β_k``): ``(W, β_dual)`` with ``W = D_w⁻¹ Z' D_w⁻¹`` in M's
-    coordinates, valued by :func:`mubounds.duality.dual_value` from ``Mn`` itself, or ``(None, 0)``.
+def _certificates(Mn: np.ndarray, s: BlockStructure, lay: _Layout, Mh: np.ndarray, Z: np.ndarray,
+                  dw: np.ndarray, beta_k: np.ndarray, beta: np.ndarray, rtol: float) -> list:
+    r"""Dual certificates for the bounds ``beta`` of a batch ``Mn`` from the steps' dual iterates ``Z`` (in the
+    steps' whitened coordinates, ``M̃ = D_z Mn D_w⁻¹/β_k``): per point ``(W, β_dual)`` with
+    ``W = D_w⁻¹ Z' D_w⁻¹`` in M's coordinates, valued by :func:`mubounds.duality.dual_value` from ``Mn``
+    itself, or ``(None, 0)``.
 
     ``Z`` is corrected in its own metric, ``Z' = Z^{1/2}(I + F)Z^{1/2}`` with the least-norm Hermitian ``F``
     that makes every block's ratio ``z_i/w_i`` equal to a target ``β_t² ≤ β²`` (in units of ``β_k²``) and
@@ -412,41 +413,45 @@ def _certificate(Mn: np.ndarray, s: BlockStructure, lay: _Layout, Mh: np.ndarray
     well-scaled coordinates. ``Z' ⪰ 0`` exactly when ``I + F ⪰ 0``: that holds when ``β_t`` is below the LMI
     optimum and ``Z`` is near an optimal dual (even a nearly singular one); weak duality makes a target
     above the optimum fail it. Targets ``β(1 − rtol/1000)``, ``β(1 − rtol/2)``, and with real blocks
-    G-orthogonality alone (the ratio equations can be too many for a low-rank Z)."""
-    m = Z.shape[0]
+    G-orthogonality alone (the ratio equations can be too many for a low-rank Z). Batched over the points;
+    each point stops at its first target that certifies within rtol."""
+    K, _, m = Mh.shape
+    out: list = [(None, 0.0)] * K
     ev, U = np.linalg.eigh(_herm(Z))
-    if ev[-1] <= 0:
-        return None, 0.0
-    R = (U * np.sqrt(np.clip(ev, 0.0, None))) @ U.conj().T  # Z^{1/2}
-    MH = Mh.conj().T
-    Zf = np.einsum("ap,ip,pb->iab", MH, lay.zind, Mh)        # M̃ᴴ E_{z_i} M̃ (n, m, m)
-    Wf = lay.wind[:, :, None] * np.eye(m)[None]               # E_{w_i}
-    C = np.zeros((lay.nr, m, m), complex)
+    R = (U * np.sqrt(np.clip(ev, 0.0, None))[:, None, :]) @ np.conj(np.swapaxes(U, -1, -2))  # Z^{1/2}
+    MH = np.conj(np.swapaxes(Mh, -1, -2))
+    Zf = np.einsum("kap,ip,kpb->kiab", MH, lay.zind, Mh)       # M̃ᴴ E_{z_i} M̃ (K, n, m, m)
+    Wf = lay.wind[:, :, None] * np.eye(m)[None]                 # E_{w_i}
+    C = np.zeros((K, lay.nr, m, m), complex)
     for j, (zk, wk) in enumerate(zip(lay.zk, lay.wk)):
-        C[j, :, wk] = MH[:, zk]
-        C[j] = 1j * (C[j] - C[j].conj().T)
-    RZ, RW, RC = R @ Zf @ R, R @ Wf @ R, R @ C @ R
-    best_W, best = None, 0.0
+        C[:, j, :, wk] = MH[:, :, zk]
+    C = 1j * (C - np.conj(np.swapaxes(C, -1, -2)))
+    Rb = R[:, None]
+    RZ, RW, RC = Rb @ Zf @ Rb, Rb @ Wf[None] @ Rb, Rb @ C @ Rb
+    todo = np.flatnonzero(ev[:, -1] > 0)
+    best = np.zeros(K)
     for frac in (1e-3 * rtol, 0.5 * rtol) + ((None,) if lay.nr else ()):
+        if todo.size == 0:
+            break
         if frac is None:
-            Phi = RC
+            Phi = RC[todo]
         else:
-            bt2 = (beta / beta_k * (1.0 - frac)) ** 2
-            Phi = np.concatenate([RZ - bt2 * RW, RC])  # ⟨Φ_j, I + F⟩ = 0 in the Z-metric
-        c = np.real(np.einsum("kii->k", Phi))
-        gram = np.real(np.einsum("kij,lji->kl", Phi, Phi))
-        alpha = np.linalg.lstsq(gram, c, rcond=None)[0]
-        F = -np.einsum("k,kij->ij", alpha, Phi)
-        IF = _herm(np.eye(m) + F)
-        if np.linalg.eigvalsh(IF)[0] < 0:
-            continue
-        Zc = _herm(R @ IF @ R)
-        db = dual_value(Mn, s, Zc / dw[:, None] / dw[None, :])
-        if db is not None and db.g_residual <= 1e-12 and db.value > best:
-            best_W, best = db.W, db.value
-            if best >= beta * (1.0 - rtol):
-                break
-    return best_W, best
+            bt2 = (beta[todo] / beta_k[todo] * (1.0 - frac)) ** 2
+            Phi = np.concatenate([RZ[todo] - bt2[:, None, None, None] * RW[todo], RC[todo]], axis=1)
+        c = np.real(np.einsum("kxii->kx", Phi))
+        gram = np.real(np.einsum("kxij,kyji->kxy", Phi, Phi))
+        alpha = (np.linalg.pinv(gram, hermitian=True) @ c[..., None])[..., 0]  # least norm, as lstsq
+        IF = _herm(np.eye(m) - np.einsum("kx,kxij->kij", alpha, Phi))
+        psd = np.linalg.eigvalsh(IF)[:, 0] >= 0
+        Zc = _herm(R[todo] @ IF @ R[todo])
+        for j in np.flatnonzero(psd):
+            k = todo[j]
+            db = dual_value(Mn[k], s, Zc[j] / dw[k][:, None] / dw[k][None, :])
+            if db is not None and db.g_residual <= 1e-12 and db.value > best[k]:
+                best[k] = db.value
+                out[k] = (db.W, db.value)
+        todo = todo[best[todo] < beta[todo] * (1.0 - rtol)]
+    return out
 
 
 def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarray | None = None, *,
@@ -528,25 +533,30 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
         vals = np.array([c[2] for c in cands])  # (F, K') in units of β_k
         jbest = np.argmin(vals, axis=0)
         beta_k = beta[idx].copy()
+        vbest = vals[jbest, np.arange(len(idx))]
         for j, k in enumerate(idx):
-            v = vals[jbest[j], j]
-            improved = v < 1.0 - 1e-14
-            if improved:
+            if vbest[j] < 1.0 - 1e-14:
                 p_f, g_f, _ = cands[jbest[j]]
                 if lay.nr:
                     g[k] = g_f[j] * beta[k] * d[k][lay.real] ** 2  # G = β_k D G̃ D with the current D
                 d[k] = d[k] * np.sqrt(p_f[j])
-                beta[k] *= v
+                beta[k] *= vbest[j]
             # the next step's normalisation ⟨Z, P̃_w⟩ = const, the KKT condition of the pencil problem, with
             # this step's dual carried to the next whitening (w_i scales with the step's p_i)
-            wz = np.real(np.diag(Z[j])) @ lay.wind.T * (p_f[j] if improved else 1.0)
+            wz = np.real(np.diag(Z[j])) @ lay.wind.T * (p_f[j] if vbest[j] < 1.0 - 1e-14 else 1.0)
             omega[k] = np.maximum(wz, 1e-3 * max(float(wz.max()), 1e-300))
-            # the step's optimal dual is complementary to its minimiser, i.e. to the new point: it certifies
-            # the new bound once that is (nearly) optimal
-            if abs(t_star[j]) < CERTIFY_BELOW:  # a step still promising much leaves a point not yet optimal
-                W, bd = _certificate(Mn[k], s, lay, Mh[j], Z[j], dwk[j], beta_k[j], beta[k], rtol)
+        # the step's optimal dual is complementary to its minimiser, i.e. to the new point: it certifies the
+        # new bound once that is (nearly) optimal; a step still promising much leaves a point not yet optimal
+        near = np.flatnonzero(np.abs(t_star) < CERTIFY_BELOW)
+        if near.size:
+            certs = _certificates(Mn[idx[near]], s, lay, Mh[near], Z[near], dwk[near], beta_k[near],
+                                  beta[idx[near]], rtol)
+            for (W, bd), k in zip(certs, idx[near]):
                 if W is not None and bd > best_dual[k]:
                     best_w[k], best_dual[k] = W, bd
+        for j, k in enumerate(idx):
+            v = vbest[j]
+            improved = v < 1.0 - 1e-14
             if best_dual[k] >= beta[k] * (1 - rtol):
                 status[k], active[k] = Status.CONVERGED, False
             elif not improved and not ok[j] and steps[k] == 1:
