@@ -212,12 +212,13 @@ def _structured_stack(data, s, start, *, rtol, max_steps, time_limit, lows) -> l
     outcomes = structured_solve(Mn, s, d0, g0, rtol=rtol, max_steps=max_steps, time_limit=time_limit,
                                 lower=np.array([lows[k] / preps[k].nrm for k in live]))
     trouble = []
+    real = [i for i, b in enumerate(s.blocks) if b.is_real]
     for j, k in enumerate(live):
         o, pr = outcomes[j], preps[k]
         g_blocks = None
-        if s.has_real:
+        if real:
             g_blocks = [0.0] * len(s)
-            for gk, i in zip(o.g, (i for i, b in enumerate(s.blocks) if b.is_real)):
+            for gk, i in zip(o.g, real):
                 g_blocks[i] = float(gk)
         sc = scalings_from_blocks(s, o.d ** 2, g_blocks)
         res = _finish(data[k], s, _rescale(sc, pr.nrm), "lmi", None, o.iterations, f"structured: {o.status}",

@@ -127,10 +127,8 @@ def eig_slack(C: np.ndarray):
     return float(out) if C.ndim == 2 else out
 
 
-_eig_slack = eig_slack
 
-
-def _pow2(x: float) -> float:
+def power_of_two_near(x: float) -> float:
     """A power of two of the order of ``x > 0`` (1 for 0 or non-finite): dividing by it is exact."""
     if not np.isfinite(x) or x <= 0:
         return 1.0
@@ -142,8 +140,8 @@ def well_scaled(M: np.ndarray, sc: Scalings) -> tuple[np.ndarray, Scalings, floa
     bringing the largest entries of M and P near one. The LMI is homogeneous (``β(M; P, G) = f β(M̂; P̂, Ĝ)``)
     and the divisions are exact, so a test on ``(M̂, ŝ)`` is the test on ``(M, sc)`` without the under- or
     overflow that ``Mᴴ P M`` meets for entries far from one (1e-200 gave a bound 0 that verified)."""
-    f = _pow2(float(np.max(np.abs(M), initial=0.0)))
-    q = _pow2(max(float(np.max(np.abs(sc.pz), initial=0.0)), float(np.max(np.abs(sc.pw), initial=0.0))))
+    f = power_of_two_near(float(np.max(np.abs(M), initial=0.0)))
+    q = power_of_two_near(max(float(np.max(np.abs(sc.pz), initial=0.0)), float(np.max(np.abs(sc.pw), initial=0.0))))
     return M / f, Scalings(sc.pz / q, sc.pw / q, None if sc.g is None else sc.g / (q * f)), f
 
 
@@ -161,7 +159,7 @@ def bound_from_scalings(M: np.ndarray, sc: Scalings) -> float:
         return float("inf")
     if not np.isfinite(lam):
         return float("inf")
-    return f * float(np.sqrt(max(lam + _eig_slack(C), 0.0))) * (1.0 + ROUND_UP)
+    return f * float(np.sqrt(max(lam + eig_slack(C), 0.0))) * (1.0 + ROUND_UP)
 
 
 def lmi_max_eig(M: np.ndarray, sc: Scalings, beta: float) -> tuple[float, float]:
@@ -172,8 +170,8 @@ def lmi_max_eig(M: np.ndarray, sc: Scalings, beta: float) -> tuple[float, float]
     b2 = (beta / f) ** 2
     C = _whitened(M, sc)
     if not b2 > 0:
-        return float(np.linalg.eigvalsh(C)[-1]) - b2, _eig_slack(C)
-    return (float(np.linalg.eigvalsh(C)[-1]) - b2) / b2, _eig_slack(C) / b2
+        return float(np.linalg.eigvalsh(C)[-1]) - b2, eig_slack(C)
+    return (float(np.linalg.eigvalsh(C)[-1]) - b2) / b2, eig_slack(C) / b2
 
 
 def scalings_commute(s: BlockStructure, sc: Scalings, tol: float = 1e-8) -> tuple[bool, str]:

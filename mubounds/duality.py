@@ -28,7 +28,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.sparse as sp
 
-from .certificate import Scalings
+from .certificate import Scalings, power_of_two_near
 from .lmi_model import hermitian_basis, svec
 from .sdp import _clarabel_settings, _reraise_control_flow
 from .structure import BlockStructure
@@ -223,7 +223,7 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
     dz, dw = d[s.z_block], d[s.w_block]
     Wt = _psd_part(dw[:, None] * W * dw[None, :])
     # and M divided by a power of two near its largest entry (exact): z_i of 1e-200 entries would underflow
-    f = float(np.ldexp(1.0, int(np.frexp(float(np.max(np.abs(M), initial=0.0)) or 1.0)[1])))
+    f = power_of_two_near(float(np.max(np.abs(M), initial=0.0)))
     Mt = dz[:, None] * (M / f) / dw[None, :]
     tr = float(np.real(np.trace(Wt)))
     if not np.isfinite(tr) or tr <= 0:

@@ -470,14 +470,13 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
     lower = np.zeros(K) if lower is None else np.asarray(lower, float)
     dz_of = lambda dd: dd @ lay.zind  # noqa: E731  per-row scaling
     dw_of = lambda dd: dd @ lay.wind  # noqa: E731
-    ones = np.ones((K, lay.n_blocks))
+    def whitened(idx, b):
+        """``M̃ = D_z Mn D_w⁻¹/b`` and ``g̃ = g/(d² b)`` at the current scalings of the points ``idx``."""
+        Mh = Mn[idx] * dz_of(d[idx])[:, :, None] / dw_of(d[idx])[:, None, :] / b[:, None, None]
+        return Mh, (g[idx] / d[idx][:, lay.real] ** 2 / b[:, None] if lay.nr else g[idx])
 
-    def current_bound(idx):
-        Mh = Mn[idx] * dz_of(d[idx])[:, :, None] / dw_of(d[idx])[:, None, :]
-        gt = g[idx] / d[idx][:, lay.real] ** 2 if lay.nr else g[idx]
-        return _bounds(Mh, lay, ones[idx], gt)
-
-    beta = current_bound(np.arange(K))
+    Mh0, gt0 = whitened(np.arange(K), np.ones(K))
+    beta = _bounds(Mh0, lay, np.ones((K, lay.n_blocks)), gt0)
     best_w: list = [None] * K
     best_dual = np.zeros(K)
     status = [Status.MAX_STEPS] * K
@@ -507,9 +506,8 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
         if idx.size == 0:
             break
         steps[idx] += 1
-        dzk, dwk = dz_of(d[idx]), dw_of(d[idx])
-        Mh = Mn[idx] * dzk[:, :, None] / dwk[:, None, :] / beta[idx][:, None, None]
-        gt = g[idx] / d[idx][:, lay.real] ** 2 / beta[idx][:, None] if lay.nr else g[idx]
+        dwk = dw_of(d[idx])
+        Mh, gt = whitened(idx, beta[idx])
         rfix, c0 = lay.normalisation(omega[idx])
         pen = _Pencil(Mh, lay, rfix, c0)
         A, h = _box(lay, gt, rfix, c0)
@@ -534,16 +532,19 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
         jbest = np.argmin(vals, axis=0)
         beta_k = beta[idx].copy()
         vbest = vals[jbest, np.arange(len(idx))]
+        improved = vbest < 1.0 - 1e-14
         for j, k in enumerate(idx):
-            if vbest[j] < 1.0 - 1e-14:
+            p_acc = np.ones(lay.n_blocks)
+            if improved[j]:
                 p_f, g_f, _ = cands[jbest[j]]
+                p_acc = p_f[j]
                 if lay.nr:
                     g[k] = g_f[j] * beta[k] * d[k][lay.real] ** 2  # G = β_k D G̃ D with the current D
-                d[k] = d[k] * np.sqrt(p_f[j])
+                d[k] = d[k] * np.sqrt(p_acc)
                 beta[k] *= vbest[j]
             # the next step's normalisation ⟨Z, P̃_w⟩ = const, the KKT condition of the pencil problem, with
             # this step's dual carried to the next whitening (w_i scales with the step's p_i)
-            wz = np.real(np.diag(Z[j])) @ lay.wind.T * (p_f[j] if vbest[j] < 1.0 - 1e-14 else 1.0)
+            wz = np.real(np.diag(Z[j])) @ lay.wind.T * p_acc
             omega[k] = np.maximum(wz, 1e-3 * max(float(wz.max()), 1e-300))
         # the step's optimal dual is complementary to its minimiser, i.e. to the new point: it certifies the
         # new bound once that is (nearly) optimal; a step still promising much leaves a point not yet optimal
@@ -556,10 +557,9 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
                     best_w[k], best_dual[k] = W, bd
         for j, k in enumerate(idx):
             v = vbest[j]
-            improved = v < 1.0 - 1e-14
             if best_dual[k] >= beta[k] * (1 - rtol):
                 status[k], active[k] = Status.CONVERGED, False
-            elif not improved and not ok[j] and steps[k] == 1:
+            elif not improved[j] and not ok[j] and steps[k] == 1:
                 status[k], active[k] = Status.FAILURE, False  # later: a stall at its accuracy limit
             elif (t_star[j] > -rtol or v > 1.0 - 0.1 * rtol) and not retried[k]:
                 retried[k] = True  # the step predicts or achieves next to nothing: one more, tighter
