@@ -1,4 +1,4 @@
-r"""Public entry points :func:`mu_upper` and :func:`mu_lower`.
+r"""Public entry point :func:`mu_upper`.
 
 Both take one p×m matrix or an (nw, p, m) stack of frequency points and a block structure (μ-Tools rows or
 :class:`~mubounds.structure.BlockStructure`); for a stack the result is a
@@ -23,7 +23,7 @@ from .duality import DualBound, certify_gaps, supports as dual_supports
 from .errors import MuInputError, MuSolverWarning
 from .lmi import LmiOutcome, dinkelbach
 from .smooth import smooth_scalings
-from .results import BoundStack, LowerBound, UpperBound, certified_gap, check_lower_witness, stack
+from .results import UpperBound, certified_gap, stack
 from .structure import as_structure, BlockStructure
 from .upper import Status as StructuredStatus, solve_stack as structured_solve, supports as structured_supports
 from .validation import as_matrix_stack, check_positive_float, check_positive_int
@@ -305,50 +305,4 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "structured", rtol: 
                            max_steps=max_steps, time_limit=time_limit, lower=float(lows[k]))
         points.append(res)
         warm = res.scalings if res.value > 0 else None
-    return points[0] if single else stack(points)
-
-
-def _lower_point(M: np.ndarray, s: BlockStructure, rng, warm, *, restarts: int, max_iter: int,
-                 time_limit: float) -> LowerBound:
-    from .lower import lower_bound_point
-
-    nrm = float(np.linalg.norm(M, 2))
-    zero = np.zeros((s.m, s.p), complex)
-    if nrm == 0.0:
-        return LowerBound(0.0, zero, "zero matrix", s, M, 0, 1.0, "M = 0: every Δ leaves I − MΔ = I")
-    pt = lower_bound_point(M / nrm, s, rng=rng, restarts=restarts, max_iter=max_iter, time_limit=time_limit,
-                           warm_delta=None if warm is None else warm * nrm)
-    value, delta = float(pt.value) * nrm, np.asarray(pt.delta, complex) / nrm
-    if value > 0:
-        chk = check_lower_witness(M, s, delta, value)
-        if not chk:
-            return LowerBound(0.0, zero, pt.method, s, M, pt.iterations, 1.0,
-                              f"candidate {value:.6g} rejected: {chk.reason}")
-        return LowerBound(value, delta, pt.method, s, M, pt.iterations, chk.singularity, pt.note)
-    return LowerBound(0.0, zero, pt.method, s, M, pt.iterations, 1.0, pt.note or "no destabilising Δ found")
-
-
-def mu_lower(M, blk, *, seed: int = 0, restarts: int = 4, max_iter: int = 200, time_limit: float = 2.0,
-             warm_start: bool = True):
-    r"""Lower bound on ``μ_Δ(M)`` with its witness: the worst-case perturbation ``delta`` (m×p, the block
-    structure of ``blk``, ``max_i σ̄(Δ_i) = 1/value``) for which ``I − MΔ`` is singular.
-
-    Power iteration (Packard–Doyle for complex structures, Young–Doyle for mixed ones) from ``restarts``
-    random starts drawn from ``numpy.random.default_rng(seed)``, plus a real-parameter search for real
-    blocks; every candidate is scaled to exact singularity and re-checked before it is returned
-    (``value = 0`` with ``delta = 0`` when none is found). For a stack each point also starts from its
-    neighbour's Δ.
-    """
-    s = as_structure(blk)
-    data, single = as_matrix_stack(M, s)
-    restarts = check_positive_int(restarts, "restarts")
-    max_iter = check_positive_int(max_iter, "max_iter")
-    time_limit = check_positive_float(time_limit, "time_limit")
-    rng = np.random.default_rng(seed)
-    points, warm = [], None
-    for Mk in data:
-        res = _lower_point(Mk, s, rng, warm if warm_start else None, restarts=restarts, max_iter=max_iter,
-                           time_limit=time_limit)
-        points.append(res)
-        warm = res.delta if res.value > 0 else None
     return points[0] if single else stack(points)

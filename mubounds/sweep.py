@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .api import mu_lower, mu_upper
+from .api import mu_upper
+from .lower import mu_lower
 from .errors import MuInputError
 from .frequency import check_stable, frequency_response
 from .parallel import chunks, default_executor

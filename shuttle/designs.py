@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from mubounds.api import mu_lower, mu_upper
+from mubounds import mu_lower, mu_upper
 from mubounds.dkit import DKResult, dk_iteration
 from mubounds.errors import MuSolverWarning
 from mubounds.hinf import frequency_response

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import lapack as _lapack
 
-from .results import check_lower_witness
-from .structure import BlockStructure
+from ..results import check_lower_witness
+from ..structure import BlockStructure
 
 __all__ = ["LowerPoint", "lower_bound_point"]
 
