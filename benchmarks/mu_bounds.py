@@ -50,7 +50,7 @@ METHODS = {
     "osborne": lambda Ms, blk: mu_upper(Ms, blk, method="osborne").value,
     "perron": lambda Ms, blk: mu_upper(Ms, blk, method="perron").value,
     "ab13md": lambda Ms, blk: np.array([_ab13md(M, blk) for M in Ms]),
-    "lmi (cvxpy, plain)": lambda Ms, blk: mu_upper(Ms, blk, backend="cvxpy", fast=False).value,
+    "lmi (cvxpy)": lambda Ms, blk: mu_upper(Ms, blk, backend="cvxpy").value,
     "lmi (clarabel path)": lambda Ms, blk: mu_upper(Ms, blk, backend="clarabel").value,
     "lmi (structured)": lambda Ms, blk: mu_upper(Ms, blk).value,
     "lmi (structured, 1/call)": lambda Ms, blk: np.array([mu_upper(M, blk).value for M in Ms]),

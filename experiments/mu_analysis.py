@@ -9,12 +9,7 @@ Every μ analysis is :func:`mubounds.mu_sweep` (certified upper bounds, lower bo
 refinement) plus an evaluation at ω = 0 (the DC matrix): a real pole crossing at s = 0 makes real μ peak
 exactly there, below any log grid. The reported peak is the larger of the sweep peak and the DC value.
 
-Warm starts between frequencies are switched off for the real RS and the RP sweeps (:data:`SWEEP_OPTIONS`):
-measured on this model, the D,G iteration warm-started from the neighbouring frequency (mu_sweep's default)
-stalled up to 45 % above the LMI optimum at some points of the k_h real RS curve and 1.3 % above it on
-the k_h RP curve at 1.05 rad/s (2 steps), which fakes differences between the cases' curves. Cold starts:
-real RS at full accuracy within 3e-6 of the optimum, RP with 2 SDP steps per grid point within 3e-4, for
-~15 % more time than warm. Complex RS: warm starts harmless (exact to 1e-9).
+The real RS sweep evaluates every grid point at full accuracy (``grid_steps=None``, :data:`SWEEP_OPTIONS`).
 """
 
 from __future__ import annotations
@@ -32,8 +27,8 @@ from .common import (BLK_RP, BLK_RS_COMPLEX, BLK_RS_REAL, Settings, case_dir, cl
 BLOCKS = {"rs_complex": BLK_RS_COMPLEX, "rs_real": BLK_RS_REAL, "rp": BLK_RP}
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 #: per-analysis mu_sweep options (see the module docstring); None: the CLI's --grid-steps
-SWEEP_OPTIONS = {"rs_real": {"grid_steps": None, "upper_options": {"warm_start": False}},
-                 "rp": {"upper_options": {"warm_start": False}}}
+SWEEP_OPTIONS = {"rs_real": {"grid_steps": None},
+                 "rp": {}}
 
 
 def analysed_system(kind: str, cl):

@@ -7,7 +7,7 @@ from .errors import MuError, MuInputError, MuSolverWarning, MuTypeError, Unstabl
 from .structure import Block, BlockStructure, as_structure, complex_scalar, full_block, real_scalar
 from .certificate import Scalings
 from .results import BoundStack, LowerBound, UpperBound
-from .api import mu_upper
+from .upper import mu_upper
 from .lower import mu_lower
 from .frequency import check_stable, frequency_response
 from .sweep import SweepResult, mu_sweep

@@ -11,7 +11,7 @@ the uncertainty blocks and, last, a full performance block). D-K alternates
   ``gamma_tol`` (relative) and the controller is synthesised ``gamma_margin`` (1 %) above it: near-optimal
   central controllers are numerically ill-conditioned (a very fast controller pole, Riccati condition
   numbers ~1e-7).
-* **D-step**: the complex μ upper bound :func:`~mubounds.api.mu_upper` of the closed loop on a frequency
+* **D-step**: the complex μ upper bound :func:`~mubounds.upper.mu_upper` of the closed loop on a frequency
   grid gives per-block scalings ``d_i(ω)`` (``P = D²`` from the certificate), normalised by the last
   block's ``d`` (the performance block is the reference, d ≡ 1). Each ``d_i(ω)`` is fitted by a stable,
   minimum-phase rational ``d_i(s)`` (:func:`fit_magnitude`), the fit order being chosen per block as the
@@ -41,7 +41,7 @@ import control
 import numpy as np
 from scipy.optimize import least_squares
 
-from .api import mu_upper
+from .upper import mu_upper
 from .errors import MuInputError, MuSolverWarning
 from .hinf import (PEAK_RTOL, HinfSynthesisError, default_omega, frequency_response,
                    hinf_fixed_gamma, hinfsyn_bisect, lower_lft, peak_gain)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .api import mu_upper
+from .upper import mu_upper
 from .lower import mu_lower
 from .errors import MuInputError
 from .frequency import check_stable, frequency_response
@@ -117,9 +117,9 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
     otherwise) or an (nw, p, m) frequency-response array on ``omega`` (no refinement then). ``blk``: the
     block structure. With the default structured LMI solver every point is solved to full accuracy (its
     dual certificate within rtol). With ``upper_options={"backend": "clarabel"}`` (or cvxpy) grid points get
-    at most ``grid_steps`` SDP steps after the BFGS warm start (each a certified bound, typically within
-    1e-4 of the LMI optimum); the ``polish`` largest local maxima and the refined peak are then solved to
-    full accuracy (``grid_steps=None``: every point at full accuracy).
+    at most ``grid_steps`` Dinkelbach steps from Osborne's scalings (each a certified bound, not the
+    optimum); the ``polish`` largest local maxima and the refined peak are then solved to full accuracy
+    (``grid_steps=None``: every point at full accuracy).
     ``executor``: ``"auto"`` (a process pool on all cores for grids of ≥ 16 points),
     ``"serial"``/``None``, or any ``concurrent.futures.Executor`` (e.g. ``dask.distributed``'s
     ``client.get_executor()``); results are identical whichever runs them.
@@ -147,9 +147,8 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
     data, _ = as_matrix_stack(data, s, "frequency response")
     full_opts = dict(method=method, **(upper_options or {}))
     uopts = dict(full_opts)
-    # Two Dinkelbach steps are close to the optimum only after the general path's BFGS start; from
-    # Osborne's start the structured solver's second step was 0.4% above it on the shuttle RP curve, which
-    # moved the reported peak. Its full solve is cheap enough for every grid point.
+    # The structured solver's full solve is cheap enough for every grid point (after two steps it was 0.4%
+    # above the optimum on the shuttle RP curve, which moved the reported peak).
     if grid_steps is not None and method == "lmi" and full_opts.get("backend", "structured") != "structured":
         uopts["max_steps"] = min(int(grid_steps), uopts.get("max_steps", 30))
     lopts = dict(seed=seed, **(lower_options or {})) if lower else None

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .api import mu_upper
+from .upper import mu_upper
 from .errors import MuInputError
 from .frequency import check_stable, frequency_response, state_space_data
 from .validation import check_frequencies

@@ -168,7 +168,7 @@ def test_dk_iteration_input_checks():
 
 
 def test_block_scalings_normalised_by_last_block(dk_result):
-    from mubounds.api import mu_upper
+    from mubounds import mu_upper
     cl = lower_lft(distillation_plant(), dk_result.controllers[0])
     om = np.logspace(-1, 1, 3)
     ub = mu_upper(frequency_response(cl, om), DIST_BLK)

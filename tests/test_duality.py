@@ -1,11 +1,10 @@
-"""Dual certificates of the LMI optimum (weak duality, gaps), and the BFGS behind the fast path."""
+"""Dual certificates of the LMI optimum (weak duality, gaps) from every solver."""
 
 import numpy as np
 import pytest
 
 from mubounds import as_structure, mu_upper
 from mubounds.duality import dual_value, supports
-from mubounds.smooth import bfgs
 
 from conftest import crandn
 
@@ -20,7 +19,7 @@ def test_any_psd_matrix_bounds_the_complex_optimum_from_below(rng):
     for blk in ([[1, 1]] * 5, [[2, 1], [1, 2], [1, 1]]):
         s = as_structure(blk)
         M = crandn(rng, s.p, s.m)
-        ref = mu_upper(M, blk, backend="clarabel", fast=False, rtol=1e-9).value
+        ref = mu_upper(M, blk, backend="clarabel", rtol=1e-9).value
         for rank in (1, 2, s.m):
             for _ in range(10):
                 db = dual_value(M, s, _random_psd(rng, s.m, rank))
@@ -28,12 +27,13 @@ def test_any_psd_matrix_bounds_the_complex_optimum_from_below(rng):
                 assert db.value <= ref * (1 + 1e-9)
 
 
-def test_fast_path_reports_a_certified_gap_for_complex_scalars(rng):
+@pytest.mark.parametrize("backend", ["structured", "clarabel", "cvxpy"])
+def test_every_backend_reports_a_certified_gap_for_complex_scalars(rng, backend):
     blk = [[1, 1]] * 9
-    for _ in range(8):
+    for _ in range(4):
         M = crandn(rng, 9, 9)
-        fast = mu_upper(M, blk)
-        ref = mu_upper(M, blk, backend="clarabel", fast=False, rtol=1e-9)
+        fast = mu_upper(M, blk, backend=backend)
+        ref = mu_upper(M, blk, backend="clarabel", rtol=1e-9)
         assert fast.verify()
         assert fast.gap is not None and 0.0 <= fast.gap <= 1e-6
         assert fast.check_gap() == pytest.approx(fast.gap, abs=1e-12)  # recomputed from W and M alone
@@ -53,7 +53,7 @@ def test_mixed_gap_is_below_every_bound(rng):
             continue
         seen += 1
         assert r.check_gap() == pytest.approx(r.gap, abs=1e-12)
-        ref = mu_upper(M, blk, backend="clarabel", fast=False, rtol=1e-9).value
+        ref = mu_upper(M, blk, backend="clarabel", rtol=1e-9).value
         assert r.value * (1 - r.gap) <= ref * (1 + 1e-7)
         assert r.value <= ref * (1 + 1e-6) or r.gap > 1e-6
     assert seen > 0
@@ -84,40 +84,6 @@ def test_repeated_scalars_are_not_supported_by_the_dual():
     assert supports(as_structure([[-1, 0], [1, 1], [2, 3]]))
 
 
-def test_bfgs_minimises_a_convex_quadratic_and_a_kink(rng):
-    Q = np.array([[3.0, 1.0], [1.0, 2.0]])
-    b = np.array([1.0, -1.0])
-    z = bfgs(lambda x: (0.5 * x @ Q @ x - b @ x, Q @ x - b), np.zeros(2))
-    assert np.allclose(z, np.linalg.solve(Q, b), atol=1e-6)
-    # 1 + |x| + 2|y − 1|: nonsmooth at its minimiser (0, 1)
-    def f(x):
-        return 1 + abs(x[0]) + 2 * abs(x[1] - 1), np.array([np.sign(x[0]), 2 * np.sign(x[1] - 1)])
-    z = bfgs(f, np.array([2.0, -3.0]), maxiter=200)
-    assert f(z)[0] == pytest.approx(1.0, abs=1e-4)
-
-
-def test_lockstep_bfgs_is_each_problem_alone(rng):
-    """bfgs_batch couples nothing: every problem ends exactly where it ends when minimised by itself."""
-    from mubounds.smooth import bfgs_batch
-
-    Qs = [np.diag(rng.uniform(0.5, 5.0, 3)) for _ in range(4)]
-    shifts = rng.standard_normal((4, 3))
-
-    def one(k):
-        # a kinked convex function: quadratic plus |x_0 − c|, different per problem
-        return lambda x: (0.5 * (x - shifts[k]) @ Qs[k] @ (x - shifts[k]) + abs(x[0] - 0.3 * k),
-                          Qs[k] @ (x - shifts[k]) + np.r_[np.sign(x[0] - 0.3 * k), 0.0, 0.0])
-
-    def batched(idx, Z):
-        out = [one(k)(z) for k, z in zip(idx, Z)]
-        return np.array([f for f, _ in out]), np.array([g for _, g in out])
-
-    Z0 = rng.standard_normal((4, 3))
-    together = bfgs_batch(batched, Z0, maxiter=150)
-    for k in range(4):
-        assert np.array_equal(together[k], bfgs(one(k), Z0[k], maxiter=150))
-
-
 def test_batched_osborne_balances_every_matrix(rng):
     from mubounds.balancing import _regularised, block_norm_matrix, osborne_d
 
@@ -130,24 +96,3 @@ def test_batched_osborne_balances_every_matrix(rng):
         B = (dk[:, None] * _regularised(Nk) / dk[None, :]) ** 2
         np.fill_diagonal(B, 0.0)
         assert np.allclose(B.sum(axis=0), B.sum(axis=1), rtol=1e-4)  # balanced: rows = columns
-
-
-def test_joint_certificates_are_valid_and_match_single_ones(rng):
-    from mubounds.balancing import osborne_scalings
-    from mubounds.certificate import bound_from_scalings
-    from mubounds.duality import certify_gap, certify_gaps
-    from mubounds.smooth import smooth_scalings
-
-    blk = [[1, 1]] * 6
-    s = as_structure(blk)
-    Ms = np.array([crandn(rng, 6, 6) for _ in range(6)])
-    sc = smooth_scalings(Ms, s, osborne_scalings(Ms, s)[0], use_g=False)
-    betas = [bound_from_scalings(M, x) for M, x in zip(Ms, sc)]
-    joint = certify_gaps(Ms, s, sc, betas, 1e-6)
-    for M, x, b, db in zip(Ms, sc, betas, joint):
-        ref = mu_upper(M, blk, backend="clarabel", fast=False, rtol=1e-9).value
-        single = certify_gap(M, s, x, b, 1e-6)
-        assert (db is None) == (single is None)
-        if db is not None:
-            assert b * (1 - 1e-6) <= db.value <= ref * (1 + 1e-9)  # certifies, and is a true lower bound
-            assert dual_value(M, s, db.W).value == pytest.approx(db.value, rel=1e-12)

@@ -8,10 +8,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import mubounds.lmi as lmi_mod
+import mubounds.upper._dinkelbach as lmi_mod
 from mubounds import (MuInputError, MuSolverWarning, MuTypeError, UnstableSystemError, mu_lower, mu_sweep,
                       mu_upper)
-from mubounds.sdp import SdpFailure
+from mubounds.upper._sdp import SdpFailure
 
 from conftest import crandn
 
@@ -105,12 +105,12 @@ def test_sweep_survives_a_bad_point(monkeypatch):
 
 def test_nonoptimal_status_is_not_trusted_blindly(monkeypatch, rng):
     """A step whose status is not 'Solved' is still only used through its recomputed bound."""
-    import mubounds.sdp as sdp
+    import mubounds.upper._sdp as sdp
 
     real = sdp.solve_step_clarabel
 
-    def garbage(model, F, gmax, box, tol=1e-7):
-        r = real(model, F, gmax, box, tol)
+    def garbage(model, F, gmax, box, norm, tol=1e-7):
+        r = real(model, F, gmax, box, norm, tol)
         return sdp.StepResult(r.x * 0 + 1e-3, -1.0, "InsufficientProgress")
 
     monkeypatch.setattr(sdp, "solve_step_clarabel", garbage)

@@ -9,7 +9,7 @@ Every scaling the bound may use is a real linear combination of fixed basis matr
 
 For a fixed ``β`` the LMI ``Mᴴ P_z M + j(Mᴴ G − Gᴴ M) − β² P_w ⪯ 0`` is then ``Σ_k x_k F_k(M, β) ⪯ 0``
 with Hermitian m×m coefficients ``F_k``; :func:`real_symmetric` and :func:`svec` turn them into the real
-vectors a conic solver takes. This module only models; :mod:`mubounds.lmi` solves.
+vectors a conic solver takes. This module only models; :mod:`._dinkelbach` solves.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from .certificate import Scalings
-from .structure import BlockStructure
+from ..certificate import Scalings
+from ..structure import BlockStructure
 
 
 def hermitian_basis(r: int) -> list[np.ndarray]:
@@ -84,6 +84,17 @@ class LmiModel:
             if it.kind == "p" and it.diagonal:
                 a[k] = s.blocks[it.block].rows if s.blocks[it.block].kind == "full" else 1.0
         self.a_trace = a
+
+    def weights(self, Z: np.ndarray) -> np.ndarray:
+        r"""``a`` with ``a·x = ⟨Z, P_w(x)⟩`` for a Hermitian m×m ``Z`` (``Z = I``: ``a_trace``)."""
+        s, a = self.s, np.zeros(self.n)
+        for k, it in enumerate(self.items):
+            if it.kind == "p":
+                ws = s.w_slice(it.block)
+                Zb = Z[ws, ws]
+                a[k] = float(np.real(np.trace(Zb))) if s.blocks[it.block].kind == "full" else \
+                    float(np.real(np.sum(Zb * it.E.T)))
+        return a
 
     # -- coefficient matrices -------------------------------------------------------------------
     def coefficients(self, M: np.ndarray, beta: float) -> np.ndarray:

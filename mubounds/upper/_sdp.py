@@ -6,12 +6,15 @@ current bound ``β_k`` (so the current generalised eigenvalue is 1), the step is
 .. math::
 
     \min_{x,\lambda}\ \lambda \quad\text{s.t.}\quad \sum_k x_k \hat F_k \preceq \lambda I,\qquad
-    \operatorname{tr} \tilde P_w = m,\qquad c^{-1} I \preceq \tilde P \preceq c I,\qquad |\hat g| \le g_{\max},
+    \langle Z, \tilde P_w\rangle = \operatorname{tr} Z,\qquad c^{-1} I \preceq \tilde P \preceq c I,\qquad
+    |\hat g| \le g_{\max},
 
-with ``Σ x_k F̂_k = M̂ᴴ P̃_z M̂ + j(M̂ᴴ Ĝ − Ĝᴴ M̂) − P̃_w`` (see :mod:`mubounds.lmi_model`). ``λ* < 0`` means the
-new scalings certify a bound below ``β_k``. The box ``c`` is a trust region: it keeps each step well
-conditioned (an unboxed step can drive a real block's d to 1e-7 and break the next SDP) and, since
-``P̃ ⪯ c I``, guarantees the new bound ``β² ≤ β_k²(1 + λ*/c)``.
+with ``Σ x_k F̂_k = M̂ᴴ P̃_z M̂ + j(M̂ᴴ Ĝ − Ĝᴴ M̂) − P̃_w`` (see :mod:`._lmi_model`). ``λ* < 0`` means the
+new scalings certify a bound below ``β_k``. The box ``c`` keeps each step well conditioned (an unboxed step
+can drive a real block's d to 1e-7 and break the next SDP) and, since ``P̃ ⪯ c I``, guarantees the new bound
+``β² ≤ β_k²(1 + λ*/c)``. The equality fixes the scale of the homogeneous scalings: with ``Z`` the previous
+step's multiplier (``Z = I`` at the first step, i.e. ``tr P̃_w = m``) it is the pencil problem's own
+optimality condition, so the step does not spend its box on a common factor.
 
 Backends: ``"clarabel"`` assembles Clarabel's conic form directly (fastest); ``"cvxpy"`` is the same problem
 modelled once in cvxpy with Parameters (compiled once per structure, re-solved with new data), the
@@ -28,7 +31,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.sparse as sp
 
-from .lmi_model import LmiModel, real_symmetric_stack, svec
+from ._lmi_model import LmiModel, real_symmetric_stack, svec
 
 
 
@@ -46,7 +49,7 @@ class StepResult:
 
 def _hermitian_from_svec(z: np.ndarray, m2: int) -> np.ndarray:
     """The complex m×m Hermitian matrix behind a real 2m×2m symmetric one given by its svec."""
-    from .lmi_model import svec_indices
+    from ._lmi_model import svec_indices
 
     i, j, w = svec_indices(m2)
     R = np.zeros((m2, m2))
@@ -61,7 +64,7 @@ def _reraise_control_flow(exc: BaseException) -> None:
         raise exc
 
 
-def _assemble_clarabel(model: LmiModel, Fsym: np.ndarray, gmax: float, box: float):
+def _assemble_clarabel(model: LmiModel, Fsym: np.ndarray, gmax: float, box: float, norm):
     """Clarabel data ``(P, q, A, b, cones)`` of the step SDP; variables ``[x (n), λ]``."""
     import clarabel
 
@@ -69,11 +72,11 @@ def _assemble_clarabel(model: LmiModel, Fsym: np.ndarray, gmax: float, box: floa
     n, m2 = model.n, Fsym.shape[-1]
     nv = n + 1
     rows_A, rows_b, cones = [], [], []
-    # trace normalisation (zero cone)
+    # normalisation a·x = c (zero cone)
     a = np.zeros(nv)
-    a[:n] = model.a_trace
+    a[:n] = norm[0]
     rows_A.append(a[None])
-    rows_b.append([float(model.s.m)])
+    rows_b.append([float(norm[1])])
     cones.append(clarabel.ZeroConeT(1))
     # boxes (nonnegative cone)
     lin = []
@@ -147,12 +150,12 @@ def _clarabel_settings(tol: float):
     return st
 
 
-def solve_step_clarabel(model: LmiModel, Fsym: np.ndarray, gmax: float, box: float,
+def solve_step_clarabel(model: LmiModel, Fsym: np.ndarray, gmax: float, box: float, norm,
                         tol: float = 1e-7) -> StepResult:
     try:
         import clarabel
 
-        P, q, A, b, cones = _assemble_clarabel(model, Fsym, gmax, box)
+        P, q, A, b, cones = _assemble_clarabel(model, Fsym, gmax, box, norm)
         sol = clarabel.DefaultSolver(P, q, A, b, cones, _clarabel_settings(tol)).solve()
     except BaseException as exc:  # noqa: BLE001 - Clarabel's Rust panic is a BaseException
         _reraise_control_flow(exc)
@@ -182,8 +185,10 @@ class _CvxpyStep:
         self.gmax = cp.Parameter(nonneg=True)
         self.lo = cp.Parameter(nonneg=True)
         self.hi = cp.Parameter(nonneg=True)
+        self.a = cp.Parameter(n)
+        self.c = cp.Parameter()
         lmi = self.lam * np.eye(m2) - cp.reshape(self.F @ self.x, (m2, m2), order="F")
-        cons = [0.5 * (lmi + lmi.T) >> 0, model.a_trace @ self.x == model.s.m]
+        cons = [0.5 * (lmi + lmi.T) >> 0, self.a @ self.x == self.c]
         if model.box_index.size:
             cons += [self.x[model.box_index] >= self.lo, self.x[model.box_index] <= self.hi]
         if model.g_index.size:
@@ -196,13 +201,14 @@ class _CvxpyStep:
             cons += [Xi - self.lo * np.eye(r2) >> 0, self.hi * np.eye(r2) - Xi >> 0]
         self.problem = cp.Problem(cp.Minimize(self.lam), cons)
 
-    def solve(self, Fsym: np.ndarray, gmax: float, box: float, solver: str, tol: float) -> StepResult:
+    def solve(self, Fsym: np.ndarray, gmax: float, box: float, norm, solver: str, tol: float) -> StepResult:
         import cvxpy as cp
 
         Fs = 0.5 * (Fsym + np.swapaxes(Fsym, 1, 2))
         self.F.value = Fs.reshape(Fs.shape[0], -1).T  # F_k symmetric: row- and column-major vec agree
         self.gmax.value = gmax
         self.lo.value, self.hi.value = 1.0 / box, box
+        self.a.value, self.c.value = np.asarray(norm[0], float), float(norm[1])
         kwargs = {}
         if solver == "CLARABEL":
             kwargs = dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, presolve_enable=False,
@@ -219,7 +225,12 @@ class _CvxpyStep:
             raise SdpFailure(f"cvxpy/{solver} raised {type(exc).__name__}: {exc}") from None
         if self.x.value is None or self.lam.value is None:
             raise SdpFailure(f"cvxpy/{solver} returned no point (status {self.problem.status})")
-        return StepResult(np.asarray(self.x.value, float), float(self.lam.value), str(self.problem.status))
+        R = self.problem.constraints[0].dual_value
+        dual = None
+        if R is not None and np.all(np.isfinite(R)):
+            m = R.shape[0] // 2
+            dual = 0.5 * (R[:m, :m] + R[m:, m:]) + 0.5j * (R[m:, :m] - R[:m, m:])
+        return StepResult(np.asarray(self.x.value, float), float(self.lam.value), str(self.problem.status), dual)
 
 
 @lru_cache(maxsize=32)
@@ -228,14 +239,16 @@ def _cvxpy_step(model: LmiModel) -> _CvxpyStep:
 
 
 def solve_step(model: LmiModel, Fherm: np.ndarray, gmax: float, backend: str, box: float = 100.0,
-               tol: float = 1e-7) -> StepResult:
+               norm=None, tol: float = 1e-7) -> StepResult:
     """Solve one step SDP from Hermitian coefficients ``F_k`` (n, m, m) with the named backend
-    (``"clarabel"``, ``"cvxpy"`` = cvxpy + Clarabel, ``"cvxpy-scs"`` = cvxpy + SCS)."""
+    (``"clarabel"``, ``"cvxpy"`` = cvxpy + Clarabel, ``"cvxpy-scs"`` = cvxpy + SCS); ``norm = (a, c)`` is the
+    normalisation ``a·x = c`` (default ``tr P̃_w = m``)."""
     Fsym = real_symmetric_stack(Fherm)
+    norm = (model.a_trace, float(model.s.m)) if norm is None else norm
     if backend == "clarabel":
-        return solve_step_clarabel(model, Fsym, gmax, box, tol)
+        return solve_step_clarabel(model, Fsym, gmax, box, norm, tol)
     if backend in ("cvxpy", "cvxpy-clarabel"):
-        return _cvxpy_step(model).solve(Fsym, gmax, box, "CLARABEL", tol)
+        return _cvxpy_step(model).solve(Fsym, gmax, box, norm, "CLARABEL", tol)
     if backend == "cvxpy-scs":
-        return _cvxpy_step(model).solve(Fsym, gmax, box, "SCS", tol)
+        return _cvxpy_step(model).solve(Fsym, gmax, box, norm, "SCS", tol)
     raise ValueError(f"unknown SDP backend {backend!r}")
