@@ -42,8 +42,9 @@ from ..structure import BlockStructure
 
 __all__ = ["Status", "StructuredOutcome", "supports", "solve_stack"]
 
-# Box of each step in whitened coordinates: a step moves each p_i by at most this factor (d_i by its root).
-P_BOX = 100.0
+# Box of each step in whitened coordinates: a step moves each p_i by at most this factor (d_i by its root);
+# 100 stalled 0.9% above the optimum on real robust-stability points (docs/decisions/0001).
+P_BOX = 10.0
 # Box of the g's of a step (whitened): at least G_BOX, and at least G_GROW × the current |g|.
 G_BOX, G_GROW = 1e3, 10.0
 # Fraction of the distance to the boundary of the PSD cone taken by a step.
