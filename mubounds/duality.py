@@ -27,9 +27,11 @@ import numpy as np
 from .certificate import power_of_two_near
 from .structure import BlockStructure
 
-# Largest relative G-orthogonality residual accepted: about the SDP's feasibility tolerance. A larger one
-# means the multiplier of some g_k is not zero, and β_dual would not bound the D,G optimum.
-G_RESIDUAL_MAX = 1e-7
+# Largest relative G-orthogonality residual accepted, after the projection of :func:`dual_value`: rounding
+# level. Any c_k ≠ 0 lets an unbounded g_k push β lower (M = 1 + 1e-9j with one real block: optimum 0, and a
+# residual of 1e-9 had been accepted as a certificate of 1.0); W is then exactly G-orthogonal for a matrix
+# within about this relative distance of M.
+G_RESIDUAL_MAX = 1e-12
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,31 @@ def _psd_part(X: np.ndarray) -> np.ndarray:
     return (U * np.clip(ev, 0.0, None)) @ U.conj().T
 
 
+def _g_orthogonal(Mt: np.ndarray, Wt: np.ndarray, zk: np.ndarray, wk: np.ndarray) -> np.ndarray:
+    r"""``W' = R(I + F)R`` (``R = W^{1/2}``) with the least-norm Hermitian ``F`` in ``span{R C_k R}`` that makes
+    every ``c_k(W') = ⟨C_k, W'⟩ = 0`` (``C_k = j(Mᴴ E_k − E_kᴴ M)``); ``W`` itself when ``I + F`` is not
+    ``⪰ 0`` (then ``W'`` would not be a certificate) or the Gram system is singular."""
+    ev, U = np.linalg.eigh(Wt)
+    R = (U * np.sqrt(np.clip(ev, 0.0, None))) @ U.conj().T
+    m = Wt.shape[0]
+    B = np.zeros((len(zk), m, m), complex)
+    for j, (z, w) in enumerate(zip(zk, wk)):
+        C = np.zeros((m, m), complex)
+        C[:, w] = 1j * np.conj(Mt[z])  # j Mᴴ E_k: column w_k is j (row z_k of M)ᴴ
+        C = C + C.conj().T
+        B[j] = R @ C @ R
+    c = np.real(np.einsum("kab,ba->k", B, np.eye(m)))  # ⟨C_k, W⟩ = tr(R C_k R)
+    gram = np.real(np.einsum("kab,lba->kl", B, B))
+    try:
+        alpha = np.linalg.lstsq(gram, -c, rcond=1e-14)[0]
+    except np.linalg.LinAlgError:
+        return Wt
+    F = np.einsum("k,kab->ab", alpha, B)
+    if np.linalg.eigvalsh(np.eye(m) + 0.5 * (F + F.conj().T))[0] < 0:
+        return Wt
+    return R @ (np.eye(m) + F) @ R
+
+
 def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None = None) -> DualBound | None:
     r"""``β_dual(W) = min_{i: w_i > 0} (z_i(W)/w_i(W))^{1/2}`` computed from ``M`` and any Hermitian
     ``W ⪰ 0`` (projected onto the PSD cone and normalised to ``tr W = 1`` first). The G-orthogonality
@@ -61,7 +88,9 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
     Everything is computed in balanced coordinates: with ``D`` structure-commuting (``d_i`` per block),
     ``M̃ = D_z M D_w⁻¹`` and ``W̃ = D_w W D_w`` give ``z̃_i = d_i² z_i``, ``w̃_i = d_i² w_i`` and
     ``c̃_k = d_k² c_k``, so the ratios and the residual are unchanged; ``d_i = w_i^{-1/2}`` makes every
-    ``w̃_i = 1``, so blocks whose scalings span many decades lose no digits to the large ones."""
+    ``w̃_i = 1``, so blocks whose scalings span many decades lose no digits to the large ones. There ``W̃``
+    is first made exactly G-orthogonal (:func:`_g_orthogonal`, when that keeps it ``⪰ 0``): a solver's
+    multiplier satisfies ``c_k = 0`` only to its tolerance."""
     if not supports(s):
         return None
     W = 0.5 * (W + W.conj().T)
@@ -80,6 +109,11 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
     if not np.isfinite(tr) or tr <= 0:
         return None
     Wt = Wt / tr
+    real = [i for i, b in enumerate(s.blocks) if b.is_real]
+    if real:
+        Wt = _g_orthogonal(Mt, Wt, np.array([s.z_slice(i).start for i in real]),
+                           np.array([s.w_slice(i).start for i in real]))
+        Wt = Wt / float(np.real(np.trace(Wt)))
     # traces of the diagonal blocks of M̃ W̃ M̃ᴴ and of W̃
     z = np.bincount(s.z_block, np.real(np.sum((Mt @ Wt) * Mt.conj(), axis=1)), minlength=n)
     w = np.bincount(s.w_block, np.real(np.diag(Wt)), minlength=n)

@@ -12,15 +12,23 @@ from .duality import G_RESIDUAL_MAX, dual_value
 from .structure import BlockStructure
 
 
+# β_dual above the bound by more than this (relative) contradicts weak duality: rounding of the eigenvalue
+# test and of the dual's traces, both ~1e-15 relative in the well-scaled coordinates they are computed in.
+GAP_ROUNDING = 1e-10
+
+
 def certified_gap(M: np.ndarray, s: BlockStructure, W: np.ndarray | None, value: float) -> float | None:
-    """``1 − β_dual(W)/value`` from M and the dual certificate W alone; ``None`` without one, or when W is
-    not G-orthogonal to the dual's tolerance."""
+    """``1 − β_dual(W)/value`` from M and the dual certificate W alone (not clipped: ``−1e-12`` means the
+    bound and its certificate agree to rounding); ``None`` without one, when W is not G-orthogonal to
+    rounding, or when ``β_dual`` exceeds the bound by more than rounding (weak duality says it cannot:
+    such a W certifies nothing)."""
     if W is None or value <= 0:
         return None
     db = dual_value(M, s, W)
     if db is None or db.g_residual > G_RESIDUAL_MAX:
         return None
-    return max(0.0, 1.0 - db.value / value)
+    gap = 1.0 - db.value / value
+    return gap if gap >= -GAP_ROUNDING else None
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ def test_every_backend_reports_a_certified_gap_for_complex_scalars(rng, backend)
         fast = mu_upper(M, blk, backend=backend)
         ref = mu_upper(M, blk, backend="clarabel", rtol=1e-9)
         assert fast.verify()
-        assert fast.gap is not None and 0.0 <= fast.gap <= 1e-6
+        assert fast.gap is not None and -1e-10 <= fast.gap <= 1e-6
         assert fast.check_gap() == pytest.approx(fast.gap, abs=1e-12)  # recomputed from W and M alone
         # the dual value lies below the reference optimum, the bound above it
         assert fast.value * (1 - fast.gap) <= ref.value * (1 + 1e-9)
