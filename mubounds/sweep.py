@@ -86,7 +86,8 @@ class Progress:
 def _evaluate_chunk(M: np.ndarray, blk: BlockStructure, upper_opts: dict, lower_opts: dict | None):
     """Bounds on a contiguous chunk (runs in a worker process)."""
     up = mu_upper(M, blk, **upper_opts)
-    lo = mu_lower(M, blk, **lower_opts) if lower_opts is not None else None
+    # the upper bounds are the lower search's targets: a point whose lower bound meets them is done
+    lo = mu_lower(M, blk, **{"target": up.value, **lower_opts}) if lower_opts is not None else None
     return up.points, (lo.points if lo is not None else None)
 
 
@@ -213,7 +214,7 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
                 peak, peak_w, peak_pt, refined = float(pt.value), float(np.exp(x)), pt, True
         if lower:
             Mp = frequency_response(sys_or_data, [peak_w])[0]
-            lp = mu_lower(Mp, s, warm_start=False, **(lopts or {}))
+            lp = mu_lower(Mp, s, warm_start=False, **{"target": peak, **(lopts or {})})
             if lp.value > best_lower_pt.value:
                 best_lower_pt, best_lower_w = lp, peak_w
     elif progress:

@@ -275,3 +275,100 @@ def test_extreme_scaling_keeps_witnesses_valid(rng):
         for scale in (1e-150, 1e150):
             r = lower_bound_point(M * scale, s, rng=np.random.default_rng(0), restarts=2)
             _assert_witness(M * scale, s, r)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# stacks: batched search (mubounds.lower._stack) against the per-matrix search
+# ---------------------------------------------------------------------------------------------------------
+STACK_KINDS = {
+    "complex scalars": [[1, 1]] * 4,
+    "full blocks": [[2, 1], [1, 2], [2, 2]],
+    "mixed": [[-1, 0], [-1, 0], [1, 1], [2, 1]],
+}
+
+
+def _smooth_stack(rng, s, n=24):
+    """A frequency-response-like stack: M(t) = A + t B + t² C on a grid, so neighbours are close."""
+    A, B, C = (crandn(rng, s.p, s.m) for _ in range(3))
+    t = np.linspace(0.0, 1.0, n)
+    return A[None] + t[:, None, None] * B[None] + (t ** 2)[:, None, None] * C[None]
+
+
+@pytest.mark.parametrize("name", list(STACK_KINDS))
+def test_stack_matches_per_point_search(name):
+    from mubounds import mu_lower, mu_upper
+
+    blk = STACK_KINDS[name]
+    s = BlockStructure.from_rows(blk)
+    rng = np.random.default_rng(2000 + list(STACK_KINDS).index(name))
+    Ms = np.concatenate([_smooth_stack(rng, s), np.stack([crandn(rng, s.p, s.m) for _ in range(8)])])
+    batched = mu_lower(Ms, blk)
+    single = np.array([mu_lower(M, blk).value for M in Ms])
+    osb = mu_upper(Ms, blk, method="osborne").value
+    assert batched.verify()
+    for M, r in zip(Ms, batched):
+        assert check_lower_witness(M, s, r.delta, r.value, 1e-6).ok
+    assert np.all(batched.value <= osb * (1 + 1e-9))
+    ratio = batched.value / single
+    assert np.median(ratio) >= 1 - 1e-6
+    assert np.mean(ratio >= 1 - 1e-3) >= 0.9
+
+
+@pytest.mark.parametrize("name, floor", [("complex scalars", 0.999), ("full blocks", 0.999), ("mixed", 0.97)])
+def test_stack_quality_against_upper(name, floor):
+    from mubounds import mu_lower, mu_upper
+
+    blk = STACK_KINDS[name]
+    s = BlockStructure.from_rows(blk)
+    Ms = _smooth_stack(np.random.default_rng(3000 + list(STACK_KINDS).index(name)), s, n=30)
+    up = mu_upper(Ms, blk)
+    for target in (None, up.value):
+        lo = mu_lower(Ms, blk, target=target)
+        assert lo.verify()
+        assert np.all(lo.value <= up.value * (1 + 1e-7))
+        assert np.median(lo.value / up.value) >= floor
+
+
+def test_target_stops_early_and_stays_honest(rng):
+    from mubounds import mu_lower
+
+    for blk in STACK_KINDS.values():
+        s = BlockStructure.from_rows(blk)
+        Ms = _smooth_stack(rng, s, n=10)
+        full = mu_lower(Ms, blk)
+        # a target at the bound already found: every point reaches it and its witness still re-checks
+        reached = mu_lower(Ms, blk, target=full.value, rtol=1e-3)
+        assert reached.verify()
+        assert np.all(reached.value >= full.value * (1 - 1e-3) - 1e-300)
+        one = mu_lower(Ms[0], blk, target=full.value[0])
+        assert one.verify() and one.value >= full.value[0] * (1 - 1e-6)
+
+
+def test_stack_with_zero_matrices_and_single_blocks(rng):
+    from mubounds import mu_lower
+
+    Ms = np.stack([crandn(rng, 3, 3), np.zeros((3, 3)), crandn(rng, 3, 3)])
+    for blk in ([[3, 3]], [[3, 0]], [[1, 1]] * 3, [[-1, 0]] * 3):
+        lo = mu_lower(Ms, blk)
+        assert lo.verify() and lo.value[1] == 0.0 and not np.any(lo.points[1].delta)
+    lo = mu_lower(Ms, [[3, 3]])
+    np.testing.assert_allclose(lo.value[[0, 2]], np.linalg.norm(Ms[[0, 2]], 2, axis=(1, 2)), rtol=1e-9)
+
+
+@pytest.mark.parametrize("kw, words", [(dict(seed=-1), "seed"), (dict(seed=1.5), "seed"),
+                                       (dict(target=[1.0, 2.0]), "target"), (dict(target=-1.0), "target"),
+                                       (dict(rtol=0.0), "rtol"), (dict(rtol=2.0), "rtol")])
+def test_bad_options_name_the_argument(kw, words):
+    from mubounds import mu_lower
+    from mubounds.errors import MuError
+
+    with pytest.raises(MuError, match=words):
+        mu_lower(np.stack([np.eye(2)] * 3), [[1, 1]] * 2, **kw)
+
+
+def test_negative_seed_is_an_input_error():
+    from mubounds import mu_lower
+    from mubounds.errors import MuInputError
+
+    with pytest.raises(MuInputError, match="seed"):
+        mu_lower(np.eye(2), [[1, 1]] * 2, seed=-1)

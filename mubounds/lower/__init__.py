@@ -1,26 +1,24 @@
 r"""μ lower bounds with their witnesses: :func:`mu_lower` (public) over the per-matrix search of
-:mod:`._point`."""
+:mod:`._point` and the batched stack search of :mod:`._stack`."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..errors import MuInputError, MuTypeError
 from ..results import LowerBound, check_lower_witness, stack
 from ..structure import BlockStructure, as_structure
 from ..validation import as_matrix_stack, check_positive_float, check_positive_int
-from ._point import LowerPoint, lower_bound_point
+from ._point import lower_bound_point
+from ._result import LowerPoint
+from ._stack import lower_bound_stack
 
-__all__ = ["mu_lower", "LowerPoint", "lower_bound_point"]
+__all__ = ["mu_lower", "LowerPoint", "lower_bound_point", "lower_bound_stack"]
 
 
-def _lower_point(M: np.ndarray, s: BlockStructure, rng, warm, *, restarts: int, max_iter: int,
-                 time_limit: float) -> LowerBound:
-    nrm = float(np.linalg.norm(M, 2))
+def _finish(M: np.ndarray, s: BlockStructure, pt: LowerPoint, nrm: float) -> LowerBound:
+    """The search's result on ``M/nrm`` scaled back to ``M`` and re-checked there."""
     zero = np.zeros((s.m, s.p), complex)
-    if nrm == 0.0:
-        return LowerBound(0.0, zero, "zero matrix", s, M, 0, 1.0, "M = 0: every Δ leaves I − MΔ = I")
-    pt = lower_bound_point(M / nrm, s, rng=rng, restarts=restarts, max_iter=max_iter, time_limit=time_limit,
-                           warm_delta=None if warm is None else warm * nrm)
     value, delta = float(pt.value) * nrm, np.asarray(pt.delta, complex) / nrm
     if value > 0:
         chk = check_lower_witness(M, s, delta, value)
@@ -31,27 +29,74 @@ def _lower_point(M: np.ndarray, s: BlockStructure, rng, warm, *, restarts: int, 
     return LowerBound(0.0, zero, pt.method, s, M, pt.iterations, 1.0, pt.note or "no destabilising Δ found")
 
 
+def _lower_point(M: np.ndarray, s: BlockStructure, rng, *, restarts: int, max_iter: int,
+                 time_limit: float, target: float = np.inf) -> LowerBound:
+    nrm = float(np.linalg.norm(M, 2))
+    if nrm == 0.0:
+        return LowerBound(0.0, np.zeros((s.m, s.p), complex), "zero matrix", s, M, 0, 1.0,
+                          "M = 0: every Δ leaves I − MΔ = I")
+    pt = lower_bound_point(M / nrm, s, rng=rng, restarts=restarts, max_iter=max_iter, time_limit=time_limit,
+                           target=target / nrm)
+    return _finish(M, s, pt, nrm)
+
+
+def _check_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise MuTypeError(f"seed must be a non-negative integer, got {seed!r}")
+    if seed < 0:
+        raise MuInputError(f"seed must be a non-negative integer, got {seed!r}")
+    return int(seed)
+
+
+def _check_target(target, n: int) -> np.ndarray | None:
+    if target is None:
+        return None
+    try:
+        t = np.asarray(target, dtype=float)
+    except (TypeError, ValueError):
+        raise MuTypeError(f"target must be a number or an array of {n} numbers, got {target!r}") from None
+    if t.ndim > 1 or (t.ndim == 1 and t.size != n):
+        raise MuInputError(f"target must be a number or an array of {n} numbers (one per matrix), "
+                           f"got shape {t.shape}")
+    if np.any(np.isnan(t)) or np.any(t < 0):
+        raise MuInputError("target must be non-negative (an upper bound on μ, inf for none)")
+    return np.broadcast_to(t, (n,)).astype(float)
+
+
 def mu_lower(M, blk, *, seed: int = 0, restarts: int = 4, max_iter: int = 200, time_limit: float = 2.0,
-             warm_start: bool = True):
+             warm_start: bool = True, target=None, rtol: float = 1e-6):
     r"""Lower bound on ``μ_Δ(M)`` with its witness: the worst-case perturbation ``delta`` (m×p, the block
     structure of ``blk``, ``max_i σ̄(Δ_i) = 1/value``) for which ``I − MΔ`` is singular.
 
     Power iteration (Packard–Doyle for complex structures, Young–Doyle for mixed ones) from ``restarts``
     random starts drawn from ``numpy.random.default_rng(seed)``, plus a real-parameter search for real
     blocks; every candidate is scaled to exact singularity and re-checked before it is returned
-    (``value = 0`` with ``delta = 0`` when none is found). For a stack each point also starts from its
-    neighbour's Δ.
+    (``value = 0`` with ``delta = 0`` when none is found). ``time_limit`` is in seconds per matrix.
+
+    A single matrix gets the full search. A stack (nw, p, m) is searched as a whole: the power iterations
+    of all points run batched, and (with ``warm_start``) each point also starts from its neighbours'
+    results. ``target`` (a number or one per matrix, e.g. the upper bounds) lets a point stop once its
+    bound reaches ``target·(1 − rtol)``: nothing more is to be found there. Without it a complex stack point
+    keeps the batched result; with it a complex point left below its target also gets the full search.
     """
     s = as_structure(blk)
     data, single = as_matrix_stack(M, s)
+    seed = _check_seed(seed)
     restarts = check_positive_int(restarts, "restarts")
     max_iter = check_positive_int(max_iter, "max_iter")
     time_limit = check_positive_float(time_limit, "time_limit")
+    rtol = check_positive_float(rtol, "rtol")
+    if rtol >= 1:
+        raise MuInputError(f"rtol must be below 1, got {rtol!r}")
+    targets = _check_target(target, data.shape[0])
     rng = np.random.default_rng(seed)
-    points, warm = [], None
-    for Mk in data:
-        res = _lower_point(Mk, s, rng, warm if warm_start else None, restarts=restarts, max_iter=max_iter,
-                           time_limit=time_limit)
-        points.append(res)
-        warm = res.delta if res.value > 0 else None
-    return points[0] if single else stack(points)
+    nrm = np.linalg.norm(data, 2, axis=(1, 2))
+    scale = np.where(nrm > 0, nrm, 1.0)
+    goal = None if targets is None else targets * (1.0 - rtol)
+    if single:
+        return _lower_point(data[0], s, rng, restarts=restarts, max_iter=max_iter, time_limit=time_limit,
+                            target=np.inf if goal is None else float(goal[0]))
+    goal = None if goal is None else goal / scale
+    pts = lower_bound_stack(data / scale[:, None, None], s, rng=rng, restarts=restarts, max_iter=max_iter,
+                            time_limit=time_limit, warm=warm_start, targets=goal)
+    return stack([_finish(Mk, s, pt, float(sk)) for Mk, pt, sk in zip(data, pts, scale)])
