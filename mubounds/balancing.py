@@ -91,24 +91,35 @@ def scalings_from_d(s: BlockStructure, d: np.ndarray, with_g: bool = False) -> S
     return scalings_from_blocks(s, p, g)
 
 
-def osborne_d_rebalanced(N: np.ndarray, rounds: int = 12, tol: float = 1e-3) -> tuple[np.ndarray, int]:
-    r"""Osborne's ``d`` balanced again on the balanced matrix until it stops moving: the regularisation is
-    relative to the largest entry, so one pass cannot balance entries more than ~7 decades apart; each
+def rebalanced(N: np.ndarray, balance, rounds: int = 12, tol: float = 1e-3) -> tuple[np.ndarray, int]:
+    r"""``balance``'s ``d`` computed again on the balanced matrix until it stops moving: the regularisation
+    is relative to the largest entry, so one pass cannot balance entries more than ~7 decades apart; each
     further pass works on ``D N D⁻¹`` (``N_ij d_i/d_j``), whose spread the previous one reduced, which makes
-    the result invariant under structure-commuting scalings over many decades. Returns ``(d, sweeps)``."""
+    the result invariant under structure-commuting scalings over many decades. ``balance(Ns)`` maps a
+    (K, n, n) stack to ``(d (K, n), work)``. Returns ``(d, total work)``."""
     N = np.asarray(N, float)
     single = N.ndim == 2
     Ns = N[None] if single else N
     d = np.ones(Ns.shape[:2])
     total = 0
     for _ in range(rounds):
-        f, k = osborne_d(Ns * d[:, :, None] / d[:, None, :])
+        f, k = balance(Ns * d[:, :, None] / d[:, None, :])
         total += k
         d = d * f
         d = d / d.max(axis=1, keepdims=True)
         if float(np.max(np.abs(np.log(f / f.max(axis=1, keepdims=True))), initial=0.0)) < tol:
             break
     return (d[0] if single else d), total
+
+
+def osborne_d_rebalanced(N: np.ndarray) -> tuple[np.ndarray, int]:
+    """Osborne's ``d`` made scale-free by :func:`rebalanced`: ``(d, sweeps)``."""
+    return rebalanced(N, osborne_d)
+
+
+def perron_d_rebalanced(N: np.ndarray) -> np.ndarray:
+    """The Perron ``d`` made scale-free by :func:`rebalanced`."""
+    return rebalanced(N, lambda Ns: (np.array([perron_d(Nk) for Nk in Ns]), 1))[0]
 
 
 def osborne_scalings(Ms: np.ndarray, s: BlockStructure) -> tuple[list[Scalings], int]:
@@ -119,7 +130,8 @@ def osborne_scalings(Ms: np.ndarray, s: BlockStructure) -> tuple[list[Scalings],
 
 
 def perron_bound(M: np.ndarray, s: BlockStructure) -> tuple[float, Scalings, int]:
-    """Perron-scaled bound σ̄(D_z M D_w⁻¹): ``(bound, scalings, 1)``."""
-    d = perron_d(block_norm_matrix(M, s))
+    """Perron-scaled bound σ̄(D_z M D_w⁻¹) (Perron vectors rebalanced until scale-free):
+    ``(bound, scalings, 1)``."""
+    d = perron_d_rebalanced(block_norm_matrix(M, s))
     sc = scalings_from_d(s, d, with_g=s.has_real)
     return bound_from_scalings(M, sc), sc, 1

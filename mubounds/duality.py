@@ -113,7 +113,10 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
     if real:
         Wt = _g_orthogonal(Mt, Wt, np.array([s.z_slice(i).start for i in real]),
                            np.array([s.w_slice(i).start for i in real]))
-        Wt = Wt / float(np.real(np.trace(Wt)))
+        tr = float(np.real(np.trace(Wt)))
+        if not np.isfinite(tr) or tr <= 0:
+            return None
+        Wt = Wt / tr
     # traces of the diagonal blocks of M̃ W̃ M̃ᴴ and of W̃
     z = np.bincount(s.z_block, np.real(np.sum((Mt @ Wt) * Mt.conj(), axis=1)), minlength=n)
     w = np.bincount(s.w_block, np.real(np.diag(Wt)), minlength=n)
@@ -127,6 +130,8 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
     # Every block with w_i > 0 counts: dropping a small one (as a relative threshold did) assumes its
     # z_i ≥ β² w_i unchecked, and with badly scaled blocks that claimed optimality 5× above the optimum.
     act = w > 0
+    if not np.any(act):
+        return None
     ratio = float(np.min(z[act] / w[act]))
     Wm = Wt / dw[:, None] / dw[None, :]  # the projected certificate back in M's coordinates
     Wm = Wm / float(np.real(np.trace(Wm)))

@@ -9,6 +9,7 @@ bound: ``I − M(jω*)Δ`` is singular and ``σ̄(Δ) = 1/μ_lower``.
 
 from __future__ import annotations
 
+import inspect
 import sys as _sys
 import time
 from concurrent.futures import Executor
@@ -23,7 +24,7 @@ from .frequency import check_stable, frequency_response
 from .parallel import chunks, default_executor
 from .results import LowerBound, UpperBound
 from .structure import BlockStructure, as_structure
-from .validation import as_matrix_stack, check_frequencies
+from .validation import as_matrix_stack, check_frequencies, check_options
 
 
 
@@ -83,6 +84,11 @@ class Progress:
         _sys.stderr.flush()
 
 
+def _keywords(f) -> set[str]:
+    """The keyword-only parameters of ``f`` (what an options dict may set)."""
+    return {n for n, p in inspect.signature(f).parameters.items() if p.kind is p.KEYWORD_ONLY}
+
+
 def _evaluate_chunk(M: np.ndarray, blk: BlockStructure, upper_opts: dict, lower_opts: dict | None):
     """Bounds on a contiguous chunk (runs in a worker process)."""
     up = mu_upper(M, blk, **upper_opts)
@@ -115,7 +121,8 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
     r"""Bounds on ``μ_Δ(M(jω))`` over a frequency grid, with the peak refined between grid points.
 
     ``sys_or_data``: a python-control system (its nominal stability is checked first: μ is meaningless
-    otherwise) or an (nw, p, m) frequency-response array on ``omega`` (no refinement then). ``blk``: the
+    otherwise), a python-control ``FRD`` (bounds at its own frequencies) or an (nw, p, m) frequency-response
+    array on ``omega`` (no refinement for either: nothing is known between the points). ``blk``: the
     block structure. With the default structured LMI solver every point is solved to full accuracy (its
     dual certificate within rtol). With ``upper_options={"backend": "clarabel"}`` (or cvxpy) grid points get
     at most ``grid_steps`` Dinkelbach steps from Osborne's scalings (each a certified bound, not the
@@ -129,7 +136,18 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
     t0 = time.perf_counter()
     import control
 
-    if isinstance(sys_or_data, (control.StateSpace, control.TransferFunction)):
+    if isinstance(sys_or_data, control.FrequencyResponseData):
+        # measured or computed responses: bounds at its own frequencies, nothing between them to refine
+        w_frd = np.asarray(sys_or_data.omega, float)
+        if omega is not None and not np.array_equal(check_frequencies(omega), w_frd):
+            raise MuInputError("omega must be omitted or equal to the FRD's own frequencies (an FRD holds no "
+                               "response between them)")
+        w = check_frequencies(w_frd, "FRD frequencies")
+        resp = getattr(sys_or_data, "frdata", None)  # python-control ≥ 0.10.1; `fresp` before
+        resp = sys_or_data.fresp if resp is None else resp
+        data = np.moveaxis(np.asarray(resp, complex).reshape(sys_or_data.noutputs, sys_or_data.ninputs, -1), -1, 0)
+        refine = False
+    elif isinstance(sys_or_data, (control.StateSpace, control.TransferFunction)):
         if omega is None:
             omega = np.logspace(-2, 3, 100)
         w = check_frequencies(omega)
@@ -146,13 +164,18 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
                                f"got shape {data.shape}")
         refine = False
     data, _ = as_matrix_stack(data, s, "frequency response")
-    full_opts = dict(method=method, **(upper_options or {}))
+    if not (executor in ("auto", "serial", None) or isinstance(executor, Executor)):
+        raise MuInputError(f"executor must be 'auto', 'serial', None or a concurrent.futures.Executor, "
+                           f"got {executor!r}")
+    upper_options = check_options(upper_options, _keywords(mu_upper) - {"start"}, "upper_options")
+    lower_options = check_options(lower_options, _keywords(mu_lower) - {"seed", "target", "warm_start"}, "lower_options")
+    full_opts = dict(method=method, **upper_options)
     uopts = dict(full_opts)
     # The structured solver's full solve is cheap enough for every grid point (after two steps it was 0.4%
     # above the optimum on the shuttle RP curve, which moved the reported peak).
     if grid_steps is not None and method == "lmi" and full_opts.get("backend", "structured") != "structured":
         uopts["max_steps"] = min(int(grid_steps), uopts.get("max_steps", 30))
-    lopts = dict(seed=seed, **(lower_options or {})) if lower else None
+    lopts = dict(seed=seed, **lower_options) if lower else None
 
     if executor == "auto":
         executor = default_executor() if len(w) >= 16 else None

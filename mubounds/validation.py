@@ -66,3 +66,29 @@ def check_frequencies(omega, name: str = "omega") -> np.ndarray:
     if w.size > 1 and np.any(np.diff(w) <= 0):
         raise MuInputError(f"{name} must be strictly increasing")
     return w
+
+
+def check_per_point(value, n: int, name: str) -> np.ndarray:
+    """A float, or an array with one finite value ≥ 0 per point, as an array of length ``n``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise MuTypeError(f"{name} must be a number or an array of numbers, got {type(value).__name__}") from None
+    if arr.ndim > 1 or arr.ndim == 1 and arr.size != n:
+        raise MuInputError(f"{name} must be a number or hold one value per point ({n}), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise MuInputError(f"{name} must be finite and non-negative")
+    return np.broadcast_to(arr, (n,)).copy()
+
+
+def check_options(options, allowed, name: str) -> dict:
+    """``options`` (None or a mapping) as a dict whose keys are all in ``allowed``."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise MuTypeError(f"{name} must be a dict of keyword arguments, got {type(options).__name__}")
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise MuInputError(f"{name} has unknown option(s) {unknown}; allowed: {sorted(allowed)}")
+    return dict(options)
+

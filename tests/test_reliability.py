@@ -109,8 +109,8 @@ def test_nonoptimal_status_is_not_trusted_blindly(monkeypatch, rng):
 
     real = sdp.solve_step_clarabel
 
-    def garbage(model, F, gmax, box, norm, tol=1e-7):
-        r = real(model, F, gmax, box, norm, tol)
+    def garbage(model, F, gmax, box, norm, tol=1e-7, time_limit=np.inf):
+        r = real(model, F, gmax, box, norm, tol, time_limit)
         return sdp.StepResult(r.x * 0 + 1e-3, -1.0, "InsufficientProgress")
 
     monkeypatch.setattr(sdp, "solve_step_clarabel", garbage)
@@ -174,10 +174,21 @@ block_rows = st.lists(st.one_of(
 ), min_size=1, max_size=4)
 
 
+def ref_bound(M, s):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MuSolverWarning)
+        return mu_upper(M, s, backend="clarabel", time_limit=5.0).value
+
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(rows=block_rows, seed=st.integers(0, 2**31 - 1), kind=st.sampled_from(["gauss", "lowrank", "illcond",
-                                                                             "real", "huge", "tiny"]))
-def test_fuzz_certificates_hold(rows, seed, kind):
+                                                                             "real", "huge", "tiny", "badscale",
+                                                                             "nearreal"]),
+       decades=st.floats(4.0, 16.0), eps_exp=st.floats(-14.0, -6.0))
+def test_fuzz_certificates_hold(rows, seed, kind, decades, eps_exp):
+    """Every bound verifies, lower ≤ LMI ≤ Osborne, and a reported gap is never below what another solver
+    reaches: also for blocks scaled over up to 16 decades (``badscale``) and matrices real up to an
+    imaginary part of 1e-14..1e-6 (``nearreal``, where real blocks' optima can sit at G → ∞)."""
     from mubounds import as_structure
 
     s = as_structure([list(r) for r in rows])
@@ -194,6 +205,11 @@ def test_fuzz_certificates_hold(rows, seed, kind):
         M = 1e6 * M
     elif kind == "tiny":
         M = 1e-6 * M
+    elif kind == "badscale":
+        d = 10.0 ** rng.uniform(-decades / 2, decades / 2, len(s))
+        M = d[s.z_block][:, None] * M / d[s.w_block][None, :]
+    elif kind == "nearreal":
+        M = M.real + 1j * 10.0 ** eps_exp * M.imag
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MuSolverWarning)
         up = mu_upper(M, s, time_limit=5.0)
@@ -202,3 +218,5 @@ def test_fuzz_certificates_hold(rows, seed, kind):
     assert up.verify() and osb.verify() and lo.verify()
     assert lo.value <= up.value * (1 + 1e-7) + 1e-300
     assert up.value <= osb.value * (1 + 1e-7)
+    if up.gap is not None:  # weak duality against the other solver's certified bound
+        assert up.value * (1 - up.gap) <= ref_bound(M, s) * (1 + 1e-9)

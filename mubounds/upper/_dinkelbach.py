@@ -61,11 +61,15 @@ def _line_search(M, model, x, x0, Tz, Tw, beta, use_g):
     return best_val, best_sc
 
 
-def _step(model, F, gmax, norm, backend, errors):
+def _step(model, F, gmax, norm, backend, errors, deadline):
     """The step SDP by ``backend``, then each fallback backend in turn; ``None`` if every one raises."""
     for be in (backend, *[b for b in FALLBACK_BACKENDS if b != backend]):
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            errors.append("time limit")
+            break
         try:
-            return solve_step(model, F, gmax, be, box=BOX, norm=norm)
+            return solve_step(model, F, gmax, be, box=BOX, norm=norm, time_limit=left)
         except SdpFailure as exc:
             errors.append(str(exc))
     return None
@@ -111,7 +115,10 @@ def dinkelbach(M: np.ndarray, s: BlockStructure, start: Scalings, *, lower: floa
         norm = (a, float(a @ x0))
         steps += 1
         errors: list[str] = []
-        res = _step(model, model.coefficients(Mh, 1.0), gmax, norm, backend, errors)
+        res = _step(model, model.coefficients(Mh, 1.0), gmax, norm, backend, errors, deadline)
+        if res is None and errors[-1:] == ["time limit"]:
+            status = "time limit"
+            break
         if res is None:
             failure = "; ".join(errors)
             status = "solver trouble: " + failure
@@ -132,10 +139,12 @@ def dinkelbach(M: np.ndarray, s: BlockStructure, start: Scalings, *, lower: floa
                     if db.value >= best * (1.0 - rtol):
                         status = "converged (dual certificate)"
                         break
-        if res.lam > -2.0 * rtol:
+        good = res.status in GOOD_STATUS  # λ* of an unfinished solve (e.g. at its time limit) predicts nothing
+        if good and res.lam > -2.0 * rtol:
             status = "converged"
             break
         if not improved:
-            status = f"stalled ({res.status})" if res.status not in GOOD_STATUS else "converged"
+            status = "converged" if good else "time limit" if time.perf_counter() > deadline else \
+                f"stalled ({res.status})"
             break
     return LmiOutcome(best, best_sc, steps, status, failure, best_dual)

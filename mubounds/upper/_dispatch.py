@@ -16,11 +16,10 @@ import numpy as np
 
 from ..balancing import osborne_scalings, perron_bound
 from ..certificate import Scalings, bound_from_scalings, check_upper_certificate, identity_scalings
-from ..errors import MuInputError
-from ..errors import MuSolverWarning
+from ..errors import MuInputError, MuSolverWarning, MuTypeError
 from ..results import UpperBound, certified_gap, stack
 from ..structure import BlockStructure, as_structure
-from ..validation import as_matrix_stack, check_positive_float, check_positive_int
+from ..validation import as_matrix_stack, check_per_point, check_positive_float, check_positive_int
 from ._registry import SOLVERS, PointSolution
 
 __all__ = ["mu_upper", "UPPER_METHODS", "BACKENDS"]
@@ -134,10 +133,27 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "structured", rtol: 
     rtol = check_positive_float(rtol, "rtol")
     max_steps = check_positive_int(max_steps, "max_steps")
     time_limit = check_positive_float(time_limit, "time_limit")
-    lows = np.zeros(len(data)) if lower is None else np.broadcast_to(np.asarray(lower, float), (len(data),))
+    lows = np.zeros(len(data)) if lower is None else check_per_point(lower, len(data), "lower")
+    _check_start(start, s)
     points = _bounds(data, s, method, backend, start, dict(rtol=rtol, max_steps=max_steps,
                                                            deadline=t0 + time_limit), lows)
     return points[0] if single else stack(points)
+
+
+def _check_start(start, s: BlockStructure) -> None:
+    if start is None:
+        return
+    if not isinstance(start, Scalings):
+        raise MuTypeError(f"start must be Scalings (e.g. a previous result's .scalings), got {type(start).__name__}")
+    shapes = {"pz": (s.p, s.p), "pw": (s.m, s.m), "g": (s.p, s.m)}
+    for name, shape in shapes.items():
+        x = getattr(start, name)
+        if x is None and name == "g":
+            continue
+        if np.shape(x) != shape:
+            raise MuInputError(f"start.{name} must be {shape[0]}×{shape[1]} for this structure, got shape {np.shape(x)}")
+        if not np.all(np.isfinite(x)):
+            raise MuInputError(f"start.{name} has NaN or Inf entries")
 
 
 def _bounds(data: np.ndarray, s: BlockStructure, method: str, backend: str, start, opts, lows) -> list[UpperBound]:
@@ -163,9 +179,15 @@ def _bounds(data: np.ndarray, s: BlockStructure, method: str, backend: str, star
                              sc_os_m[j])
         return out
     starts = list(sc_os)
+    tb = time.perf_counter()
+    b_os = bound_from_scalings(Mn[0], starts[0])
+    # time_limit covers the whole call: the re-checks of _finish (about three eigenvalue tests per point)
+    # are reserved out of the solver's share
+    reserve = 3.0 * len(live) * (time.perf_counter() - tb)
+    opts = {**opts, "deadline": opts["deadline"] - reserve}
     if start is not None and live[0] == 0:
         w = _rescale(start, 1.0 / nrm[0])
-        if bound_from_scalings(Mn[0], w) < bound_from_scalings(Mn[0], starts[0]):
+        if bound_from_scalings(Mn[0], w) < b_os:
             starts[0] = w
     opts = {**opts, "lower": np.asarray(lows, float)[live] / nrm[live]}
     for k, res in _solve_lmi(data, s, nrm, live, Mn, starts, sc_os_m, backend, opts).items():

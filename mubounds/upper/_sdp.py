@@ -126,7 +126,7 @@ def _assemble_clarabel(model: LmiModel, Fsym: np.ndarray, gmax: float, box: floa
     return P, q, A, b, cones
 
 
-def _clarabel_settings(tol: float):
+def _clarabel_settings(tol: float, time_limit: float = np.inf):
     import clarabel
 
     st = clarabel.DefaultSettings()
@@ -141,6 +141,8 @@ def _clarabel_settings(tol: float):
     # ended every first step with NumericalError.
     st.equilibrate_enable = False
     st.max_iter = 200
+    if np.isfinite(time_limit):
+        st.time_limit = max(float(time_limit), 1e-3)  # the caller's deadline: a large SDP step can take seconds
     # The LMI's PSD cone puts a dense svec-sized block into the KKT system; faer's supernodal LDL factors it
     # with dense kernels, 2.2x faster per step than the default QDLDL on the shuttle's 30x30 real LMI.
     if hasattr(st, "direct_solve_method"):
@@ -151,12 +153,12 @@ def _clarabel_settings(tol: float):
 
 
 def solve_step_clarabel(model: LmiModel, Fsym: np.ndarray, gmax: float, box: float, norm,
-                        tol: float = 1e-7) -> StepResult:
+                        tol: float = 1e-7, time_limit: float = np.inf) -> StepResult:
     try:
         import clarabel
 
         P, q, A, b, cones = _assemble_clarabel(model, Fsym, gmax, box, norm)
-        sol = clarabel.DefaultSolver(P, q, A, b, cones, _clarabel_settings(tol)).solve()
+        sol = clarabel.DefaultSolver(P, q, A, b, cones, _clarabel_settings(tol, time_limit)).solve()
     except BaseException as exc:  # noqa: BLE001 - Clarabel's Rust panic is a BaseException
         _reraise_control_flow(exc)
         raise SdpFailure(f"Clarabel raised {type(exc).__name__}: {exc}") from None
@@ -201,7 +203,8 @@ class _CvxpyStep:
             cons += [Xi - self.lo * np.eye(r2) >> 0, self.hi * np.eye(r2) - Xi >> 0]
         self.problem = cp.Problem(cp.Minimize(self.lam), cons)
 
-    def solve(self, Fsym: np.ndarray, gmax: float, box: float, norm, solver: str, tol: float) -> StepResult:
+    def solve(self, Fsym: np.ndarray, gmax: float, box: float, norm, solver: str, tol: float,
+              time_limit: float = np.inf) -> StepResult:
         import cvxpy as cp
 
         Fs = 0.5 * (Fsym + np.swapaxes(Fsym, 1, 2))
@@ -213,8 +216,12 @@ class _CvxpyStep:
         if solver == "CLARABEL":
             kwargs = dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, presolve_enable=False,
                           chordal_decomposition_enable=False, max_threads=1)
+            if np.isfinite(time_limit):
+                kwargs["time_limit"] = max(float(time_limit), 1e-3)
         elif solver == "SCS":
             kwargs = dict(eps_abs=tol * 10, eps_rel=tol * 10, max_iters=20000)
+            if np.isfinite(time_limit):
+                kwargs["time_limit_secs"] = max(float(time_limit), 1e-3)
         try:
             with warnings.catch_warnings():
                 # "Solution may be inaccurate": harmless here, the bound is recomputed from the point.
@@ -239,16 +246,16 @@ def _cvxpy_step(model: LmiModel) -> _CvxpyStep:
 
 
 def solve_step(model: LmiModel, Fherm: np.ndarray, gmax: float, backend: str, box: float = 100.0,
-               norm=None, tol: float = 1e-7) -> StepResult:
+               norm=None, tol: float = 1e-7, time_limit: float = np.inf) -> StepResult:
     """Solve one step SDP from Hermitian coefficients ``F_k`` (n, m, m) with the named backend
     (``"clarabel"``, ``"cvxpy"`` = cvxpy + Clarabel, ``"cvxpy-scs"`` = cvxpy + SCS); ``norm = (a, c)`` is the
-    normalisation ``a·x = c`` (default ``tr P̃_w = m``)."""
+    normalisation ``a·x = c`` (default ``tr P̃_w = m``); ``time_limit`` seconds for the solve."""
     Fsym = real_symmetric_stack(Fherm)
     norm = (model.a_trace, float(model.s.m)) if norm is None else norm
     if backend == "clarabel":
-        return solve_step_clarabel(model, Fsym, gmax, box, norm, tol)
+        return solve_step_clarabel(model, Fsym, gmax, box, norm, tol, time_limit)
     if backend in ("cvxpy", "cvxpy-clarabel"):
-        return _cvxpy_step(model).solve(Fsym, gmax, box, norm, "CLARABEL", tol)
+        return _cvxpy_step(model).solve(Fsym, gmax, box, norm, "CLARABEL", tol, time_limit)
     if backend == "cvxpy-scs":
-        return _cvxpy_step(model).solve(Fsym, gmax, box, norm, "SCS", tol)
+        return _cvxpy_step(model).solve(Fsym, gmax, box, norm, "SCS", tol, time_limit)
     raise ValueError(f"unknown SDP backend {backend!r}")
