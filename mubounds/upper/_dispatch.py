@@ -97,7 +97,7 @@ def _solve_lmi(data, s, nrm, live, Mn, starts, sc_os, backend, opts) -> dict[int
 
 
 def mu_upper(M, blk, method: str = "lmi", *, backend: str = "structured", rtol: float = 1e-6,
-             max_steps: int = 30, time_limit: float = 30.0, lower=None, start: Scalings | None = None):
+             max_steps: int = 30, time_limit: float | None = None, lower=None, start: Scalings | None = None):
     r"""Certified upper bound on the structured singular value ``μ_Δ(M)``.
 
     ``method="lmi"`` (default) minimises β over the scalings of the Fan–Tits–Doyle inequality
@@ -119,7 +119,8 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "structured", rtol: 
     ``M`` is p×m or an (nw, p, m) stack; ``blk`` μ-Tools rows such as ``[[-1, 0]] * 9 + [[6, 9]]``.
     ``lower`` (a float or an array per point) lets the iteration stop once it meets a known lower bound;
     ``start``: scalings to start the first point from (e.g. a previous, coarser solve); ``max_steps``
-    Dinkelbach steps per point; ``time_limit`` seconds for the whole call.
+    Dinkelbach steps per point; ``time_limit`` seconds of wall-clock time for the whole call, re-checks
+    included (None: no limit; the points then stop by their certificates or ``max_steps``).
     Returns an :class:`UpperBound` (``value``, ``scalings``, ``verify()``) or, for a stack, a
     :class:`BoundStack` of them whose ``value`` is an array.
     """
@@ -132,7 +133,7 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "structured", rtol: 
         raise MuInputError(f"backend must be one of {BACKENDS}, got {backend!r}")
     rtol = check_positive_float(rtol, "rtol")
     max_steps = check_positive_int(max_steps, "max_steps")
-    time_limit = check_positive_float(time_limit, "time_limit")
+    time_limit = np.inf if time_limit is None else check_positive_float(time_limit, "time_limit")
     lows = np.zeros(len(data)) if lower is None else check_per_point(lower, len(data), "lower")
     _check_start(start, s)
     points = _bounds(data, s, method, backend, start, dict(rtol=rtol, max_steps=max_steps,
