@@ -545,10 +545,11 @@ def balanced_truncation(K: control.StateSpace, order: int) -> control.StateSpace
 
 
 def reduce_controller(plant, K, blk, nmeas, ncon, omega, orders, *, mu_method="lmi", mu_options=None,
-                      verbose=True) -> tuple[ReductionStep, ...]:
-    """Balanced truncation of ``K`` to each of ``orders`` and the complex peak μ upper bound of the closed
-    loop with ``plant`` on ``omega`` (``blk`` with real blocks complexified)."""
-    s = _dk_structure(blk)
+                      verbose=True, keep_real: bool = False) -> tuple[ReductionStep, ...]:
+    """Balanced truncation of ``K`` to each of ``orders`` and the peak μ upper bound of the closed loop
+    with ``plant`` on ``omega``: complex μ (``blk`` with real blocks complexified), or with ``keep_real``
+    the mixed μ of ``blk`` as given (for D,G-K designs)."""
+    s = as_structure(blk) if keep_real else _dk_structure(blk)
     out = []
     for n in orders:
         try:

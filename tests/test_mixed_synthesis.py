@@ -1,0 +1,117 @@
+"""Mixed μ-synthesis (mubounds.synthesis): the scaled complex form of the mixed bound, the structured shift,
+the shift fit, the D,G-scaled plant and one D,G-K iteration on the small distillation problem of test_dkit
+(input uncertainty taken as *real* gains)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mubounds import mu_upper
+from mubounds.hinf import frequency_response, lower_lft
+from mubounds.structure import as_structure
+from mubounds.synthesis import dgk_iteration, fit_shift, mixed_scaled_plant, mixed_scalings
+from mubounds.synthesis import mixed as mx
+
+BLK = [[-1, 0], [1, 0], [-1, 0], [2, 3]]
+
+
+def _stack(seed=0, nw=6):
+    rng = np.random.default_rng(seed)
+    s = as_structure(BLK)
+    return s, rng.standard_normal((nw, s.p, s.m)) + 1j * rng.standard_normal((nw, s.p, s.m))
+
+
+def test_scaled_complex_form_equals_the_lmi_bound():
+    # σ̄((N + jΓ)W) = 1 at the LMI's own scalings and level: N = D_z M D_w⁻¹/β, Γ = D_z⁻¹GD_w⁻¹/β
+    s, H = _stack()
+    ub = mu_upper(H, BLK)
+    d, gam = mixed_scalings(ub, s, ub.value)
+    assert np.any(np.abs(gam) > 1e-3)                      # the real structure is used
+    for k in range(H.shape[0]):
+        dz = np.concatenate([[d[k, i]] * b.cols for i, b in enumerate(s.blocks)])
+        dw = np.concatenate([[d[k, i]] * b.rows for i, b in enumerate(s.blocks)])
+        X = dz[:, None] * H[k] / dw[None, :] / ub.value[k]
+        wcol = np.ones(s.m)
+        for i, b in enumerate(s.blocks):
+            if b.is_real:
+                X[s.z_slice(i).start, s.w_slice(i).start] += 1j * gam[k, i]
+                wcol[s.w_slice(i).start] = 1 / np.sqrt(1 + gam[k, i] ** 2)
+        assert np.linalg.svd(X * wcol[None, :], compute_uv=False)[0] == pytest.approx(1.0, abs=1e-6)
+
+
+def _keys(seed):
+    rng = np.random.default_rng(seed)
+    keys = [("l", 0), ("l", 1), ("l", 2), ("r", 0), ("r", 2)]
+    init = {k: rng.standard_normal(5) * 0.3 for k in keys}
+    sizes = [init[k].size for k in keys]
+    offs = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    gam = {0: rng.standard_normal(6), 2: 3 * rng.standard_normal(6)}
+    return keys, offs, np.concatenate([init[k] for k in keys]), gam
+
+
+def test_refinement_gradient_matches_finite_differences():
+    s, H = _stack(1)
+    keys, offs, x, gam = _keys(1)
+    fun, _, _ = mx._objective(H, s, np.logspace(-1, 1, 6), 2.0, np.full(6, 0.5), keys, offs, gam)
+    f, g = fun(x, 5.0)
+    num = np.array([(fun(x + 1e-6 * e, 5.0)[0] - fun(x - 1e-6 * e, 5.0)[0]) / 2e-6 for e in np.eye(x.size)])
+    np.testing.assert_allclose(g, num, atol=1e-7 * max(1.0, np.max(np.abs(g))))
+
+
+@pytest.mark.parametrize("seed", [2, 3, 4])
+def test_every_refinement_point_is_a_valid_mixed_scaling(seed):
+    # whatever the parameters, σ̄(L H R + S) = ρ certifies μ ≤ ρβ: never below the LMI optimum
+    s, H = _stack(seed)
+    keys, offs, x, gam = _keys(seed)
+    beta = 2.0
+    _, build, _ = mx._objective(H, s, np.logspace(-1, 1, 6), beta, np.ones(6), keys, offs, gam)
+    rho = np.linalg.svd(build(x)[2], compute_uv=False)[:, 0]
+    mu = mu_upper(H, BLK).value
+    assert np.all(mu <= rho * beta * (1 + 1e-6))
+
+
+def test_fit_shift_recovers_a_stable_response():
+    import control
+    omega = np.logspace(-2, 2, 80)
+    true = control.ss(control.tf([1.0, -1.0], [1.0, 3.0, 2.0]))   # (s − 1)/((s + 1)(s + 2)): stable, non-min-phase
+    target = frequency_response(true, omega)[:, 0, 0]
+    fit = fit_shift(omega, target, tol=0.01, poles_per_decade=4)
+    assert np.all(np.linalg.eigvals(fit.system.A).real < 0)
+    assert fit.max_abs_error < 0.01 and fit.order < fit.full_order
+    assert np.max(np.abs(fit.response(omega) - target)) == pytest.approx(fit.max_abs_error, rel=1e-9)
+    zero = fit_shift(omega, np.zeros(omega.size))
+    assert zero.order == 0 and zero.max_abs_error == 0
+
+
+def test_scaled_plant_realises_L_M_R_plus_S():
+    import control
+    rng = np.random.default_rng(5)
+    s = as_structure([[-1, 0], [1, 1]])
+    P = control.rss(4, s.p + 1, s.m + 1)
+    K = control.rss(2, 1, 1)
+    left = [control.ss(control.tf([1.0, 2.0], [1.0, 5.0])), None]
+    right = [control.ss(control.tf([0.5], [1.0, 1.0])), control.ss([], [], [], [[0.7]])]
+    shifts = [control.ss(control.tf([0.3, 0.1], [1.0, 4.0])), None]
+    Ps = mixed_scaled_plant(P, s, 1, 1, left, right, shifts)
+    omega = np.logspace(-1, 1, 5)
+    got = frequency_response(lower_lft(Ps, K), omega)
+    want = mx._scaled_response(frequency_response(lower_lft(P, K), omega), s, omega, left, right, shifts)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+    assert rng is not None
+
+
+def test_dgk_iteration_runs_and_keeps_the_best_iterate():
+    from tests.test_dkit import distillation_plant
+    blk = [[-1, 0], [-1, 0], [2, 2]]
+    omega = np.logspace(-3, 2, 25)
+    res = dgk_iteration(distillation_plant(), blk, 2, 2, omega, iterations=1, fit_order=1,
+                        hinf_omega=np.logspace(-4, 3, 120))
+    assert len(res.records) == 2 and res.best_iteration in (0, 1)
+    assert res.mu_peak == min(r.mu_peak for r in res.records)
+    # the recorded peak is the mixed μ upper bound of the unscaled closed loop on the (extended) grid
+    cl = lower_lft(distillation_plant(), res.controller)
+    assert np.all(np.linalg.eigvals(cl.A).real < 0)
+    mu = mu_upper(frequency_response(cl, res.omega), blk).value
+    assert float(np.max(mu)) == pytest.approx(res.mu_peak, rel=1e-6)
+    assert res.omega.min() < omega.min() and res.omega.max() > omega.max()
