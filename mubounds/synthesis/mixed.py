@@ -32,6 +32,16 @@ judged by the mixed μ upper bound of the *unscaled* closed loop, and the best o
 
 Repeated scalar blocks (``r > 1``) would need matrix-valued scalings and are not supported. Nothing here
 knows about any particular plant.
+
+Status (measured 2026-12-16): every piece is checked (tests/test_mixed_synthesis.py), but the iteration
+does *not yet improve* on complex D-K. From the stored complex k_mu (shuttle, mixed RP 1.0545) and from a
+complex D-K design of the distillation problem with real input gains (mixed RP 1.046), the first D,G-K
+iterates got worse (1.27 / 1.35 and up). Cause seen: the joint refinement cannot make the rational
+scalings reproduce the pointwise value (peak ratio 1.65 on the shuttle; scaled peak 1.1–2.4 on the grid),
+because the pointwise ``γ_i(ω)`` are non-smooth (sign flips, spikes to |γ| ≈ 50 where the LMI optimum is
+degenerate) and a valid shift must have ``|S_i| ≥ (1 − w²)^{1/2}``, so the shift targets jump; the worst
+points are at the extended grid's edges (1e-5 rad/s). The best iterate is returned, so the result is never
+worse than iterate 0.
 """
 
 from __future__ import annotations
