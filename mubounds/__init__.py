@@ -11,10 +11,12 @@ from .upper import mu_upper
 from .lower import mu_lower
 from .frequency import check_stable, frequency_response
 from .sweep import SweepResult, mu_sweep
+from .bnb import BnbResult, mu_bnb
 
 __all__ = [
     "mu_upper", "mu_lower", "mu_sweep", "SweepResult", "frequency_response", "check_stable",
     "Block", "BlockStructure", "as_structure", "complex_scalar", "full_block", "real_scalar",
     "Scalings", "UpperBound", "LowerBound", "BoundStack",
     "MuError", "MuInputError", "MuTypeError", "MuSolverWarning", "UnstableSystemError",
+    "mu_bnb", "BnbResult",
 ]

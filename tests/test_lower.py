@@ -1,6 +1,7 @@
 """Lower bounds (mubounds.lower): closed forms, witness validity, bounds from above, real-μ positivity."""
 
 import dataclasses
+import itertools
 import time
 
 import numpy as np
@@ -372,3 +373,85 @@ def test_negative_seed_is_an_input_error():
 
     with pytest.raises(MuInputError, match="seed"):
         mu_lower(np.eye(2), [[1, 1]] * 2, seed=-1)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# real parameters: exact μ by enumeration, the regression cases, more effort never worse
+# ---------------------------------------------------------------------------------------------------------
+def exact_real_mu_real_matrix(M):
+    """Real M, non-repeated real scalars: det(I − tΔM) is multi-affine in δ, so on a box its extremes are
+    at vertices and μ = max over the 2^n vertices of the largest real eigenvalue of diag(σ)M."""
+    M = np.real(np.asarray(M))
+    best = 0.0
+    for q in itertools.product([-1.0, 1.0], repeat=M.shape[0]):
+        lam = np.linalg.eigvals(np.array(q)[:, None] * M)
+        re = lam[np.abs(lam.imag) <= 1e-12 * np.maximum(np.abs(lam), 1e-300)].real
+        best = max([best] + list(re))
+    return best
+
+
+def exact_real_mu_2(M):
+    """Complex 2×2 M, two real scalars: one parameter is at ±‖δ‖∞, and on each edge
+    det(I − M diag(x, y)) = 1 − m11 x − m22 y + det(M) x y = 0 has x real exactly where a quadratic in y
+    vanishes; μ = 1/min ‖δ‖∞ over those points (0 if there are none)."""
+    m11, m22, d = M[0, 0], M[1, 1], np.linalg.det(M)
+    cands = []
+    for a, b in ((m11, m22), (m22, m11)):
+        # free y (x = (1 − b y)/(a − d y)): Im((1 − b y) conj(a − d y)) = 0
+        c2, c1, c0 = np.imag(b * np.conj(d)), -np.imag(np.conj(d) + b * np.conj(a)), -np.imag(a)
+        for y in np.roots([c2, c1, c0]):
+            if abs(y.imag) <= 1e-9 * max(1, abs(y)) and abs(a - d * y.real) > 1e-300:
+                y = y.real
+                x = ((1 - b * y) / (a - d * y)).real
+                cands.append((x, y) if a is m11 else (y, x))
+    best = 0.0
+    for x, y in cands:
+        if abs(np.linalg.det(np.eye(2) - M @ np.diag([x, y]))) < 1e-8 and max(abs(x), abs(y)) > 0:
+            best = max(best, 1 / max(abs(x), abs(y)))
+    return best
+
+
+REGRESSION_2X2 = [  # seed-0 cases where more restarts gave 0 before the edge search and per-start streams
+    (np.array([[1.80163487 - 0.00445413j, 1.31510376 + 0.65647494j],
+               [0.35738041 - 1.28836146j, -1.20831863 + 0.39512206j]])),
+    (np.array([[0.32896963 + 0.63335262j, -0.25857255 - 2.20350988j],
+               [1.58347288 + 0.05202897j, 1.32036099 + 0.68368619j]])),
+]
+
+
+def test_real_zero_coordinate_case():
+    # μ = 0.5 with Δ = diag(0, 2): the first parameter must sit at 0, inside the box
+    from mubounds import mu_lower
+    M = np.diag([2 + 1j, 0.5])
+    for r in (1, 2, 4, 8):
+        lo = mu_lower(M, [[-1, 0]] * 2, restarts=r)
+        assert lo.verify() and lo.value == pytest.approx(0.5, rel=1e-9)
+
+
+@pytest.mark.parametrize("M", REGRESSION_2X2)
+def test_more_restarts_never_give_less(M):
+    from mubounds import mu_lower
+    exact = exact_real_mu_2(M)
+    vals = [mu_lower(M, [[-1, 0]] * 2, restarts=r).value for r in (1, 2, 4, 6, 8)]
+    assert np.all(np.diff(vals) >= -1e-12 * exact)
+    assert vals[0] == pytest.approx(exact, rel=1e-7)
+
+
+def test_two_parameter_complex_problems_are_exact():
+    from mubounds import mu_lower
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        M = crandn(rng, 2, 2)
+        lo = mu_lower(M, [[-1, 0]] * 2, restarts=1)
+        assert lo.verify()
+        assert lo.value == pytest.approx(exact_real_mu_2(M), rel=1e-7, abs=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_real_matrices_are_exact(n):
+    from mubounds import mu_lower
+    rng = np.random.default_rng(50 + n)
+    for _ in range(20):
+        M = rng.standard_normal((n, n))
+        lo = mu_lower(M, [[-1, 0]] * n, restarts=1)
+        assert lo.verify() and lo.value == pytest.approx(exact_real_mu_real_matrix(M), rel=1e-9)

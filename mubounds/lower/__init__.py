@@ -30,13 +30,13 @@ def _finish(M: np.ndarray, s: BlockStructure, pt: LowerPoint, nrm: float) -> Low
 
 
 def _lower_point(M: np.ndarray, s: BlockStructure, rng, *, restarts: int, max_iter: int,
-                 time_limit: float, target: float = np.inf) -> LowerBound:
+                 time_limit: float, target: float = np.inf, edges: bool = True) -> LowerBound:
     nrm = float(np.linalg.norm(M, 2))
     if nrm == 0.0:
         return LowerBound(0.0, np.zeros((s.m, s.p), complex), "zero matrix", s, M, 0, 1.0,
                           "M = 0: every Δ leaves I − MΔ = I")
     pt = lower_bound_point(M / nrm, s, rng=rng, restarts=restarts, max_iter=max_iter, time_limit=time_limit,
-                           target=target / nrm)
+                           target=target / nrm, edges=edges)
     return _finish(M, s, pt, nrm)
 
 
@@ -64,7 +64,7 @@ def _check_target(target, n: int) -> np.ndarray | None:
 
 
 def mu_lower(M, blk, *, seed: int = 0, restarts: int = 4, max_iter: int = 200, time_limit: float = 2.0,
-             warm_start: bool = True, target=None, rtol: float = 1e-6):
+             warm_start: bool = True, target=None, rtol: float = 1e-6, edges: bool = True):
     r"""Lower bound on ``μ_Δ(M)`` with its witness: the worst-case perturbation ``delta`` (m×p, the block
     structure of ``blk``, ``max_i σ̄(Δ_i) = 1/value``) for which ``I − MΔ`` is singular.
 
@@ -78,6 +78,11 @@ def mu_lower(M, blk, *, seed: int = 0, restarts: int = 4, max_iter: int = 200, t
     results. ``target`` (a number or one per matrix, e.g. the upper bounds) lets a point stop once its
     bound reaches ``target·(1 − rtol)``: nothing more is to be found there. Without it a complex stack point
     keeps the batched result; with it a complex point left below its target also gets the full search.
+
+    With real blocks a single matrix also gets, with ``edges`` (default), the deterministic enumeration of
+    the real-parameter box's edges, vertices and coordinate axes (:mod:`._edges`; exact for two real
+    parameters, and for real ``M`` with real scalars), and every restart is an independent search from its
+    own stream: more ``restarts`` never give a smaller bound (within ``time_limit``).
     """
     s = as_structure(blk)
     data, single = as_matrix_stack(M, s)
@@ -95,7 +100,7 @@ def mu_lower(M, blk, *, seed: int = 0, restarts: int = 4, max_iter: int = 200, t
     goal = None if targets is None else targets * (1.0 - rtol)
     if single:
         return _lower_point(data[0], s, rng, restarts=restarts, max_iter=max_iter, time_limit=time_limit,
-                            target=np.inf if goal is None else float(goal[0]))
+                            target=np.inf if goal is None else float(goal[0]), edges=edges)
     goal = None if goal is None else goal / scale
     pts = lower_bound_stack(data / scale[:, None, None], s, rng=rng, restarts=restarts, max_iter=max_iter,
                             time_limit=time_limit, warm=warm_start, targets=goal)

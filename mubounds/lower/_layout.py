@@ -77,6 +77,7 @@ class _Cand:
     d: np.ndarray
     C: dict
     origin: str
+    lam: complex | None = None     # a known (nearly) real eigenvalue of Q M to make exact first
 
 
 def _rows_R(M, L: _Layout, C: dict) -> np.ndarray:

@@ -129,12 +129,15 @@ def refine_mixed(M, s, L: _Layout, cands, deadline, total, *, n_restore: int = _
         except (np.linalg.LinAlgError, ValueError):
             continue
         tg = _targets(lam)
+        if cand.lam is not None:      # an exact-looking eigenvalue from the edge enumeration: that one first
+            tg = [(lam[int(np.argmin(np.abs(lam - cand.lam)))], 1.0)]
         if cand.origin == "warm":     # the neighbour's own (nearly) real positive eigenvalue, first
             near = np.flatnonzero((np.abs(lam.imag) <= 1e-8 * np.abs(lam)) & (lam.real > 0))
             if near.size:
                 tg = [(lam[near[np.argmax(lam[near].real)]], 1.0)] + tg
         for lt, sign in tg:
-            score = np.inf if cand.origin == "warm" else abs(lt.real) - abs(lt.imag)
+            score = (np.inf if cand.origin == "warm" else 1e6 + abs(lt) if cand.lam is not None
+                     else abs(lt.real) - abs(lt.imag))
             screened.append((score, P, lt, sign, cand.origin))
     screened.sort(key=lambda e: -e[0])
     # make the best few exact (Im λ = 0)

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..structure import BlockStructure
 from ._complex import best_complex, complex_values
+from ._edges import edge_candidates
 from ._layout import _Layout
 from ._mixed import mixed_candidates, refine_mixed
 from ._power import power_batch, random_starts, start_rounds, warm_start
@@ -53,12 +54,14 @@ def closed_form(M, s: BlockStructure) -> LowerPoint | None:
 
 def lower_bound_point(M: np.ndarray, s: BlockStructure, *, rng: np.random.Generator,
                       restarts: int = 4, max_iter: int = 200, time_limit: float = 2.0,
-                      warm_delta: np.ndarray | None = None, target: float = np.inf) -> LowerPoint:
+                      warm_delta: np.ndarray | None = None, target: float = np.inf,
+                      edges: bool = True) -> LowerPoint:
     """A checked μ lower bound for one validated complex p×m matrix ``M``.
 
     ``restarts`` random starts (plus ``warm_delta``, a witness from a neighbouring frequency, if given) of
     the power iteration, at most ``max_iter`` iterations each, all within ``time_limit`` seconds; the
-    expensive stages of a mixed search stop once a value reaches ``target`` (e.g. a known upper bound). The
+    expensive stages of a mixed search stop once a value reaches ``target`` (e.g. a known upper bound);
+    ``edges`` runs the deterministic edge/vertex/axis enumeration of :mod:`._edges` first. The
     result passes :func:`~mubounds.results.check_lower_witness` at a relative tolerance of 1e-9, or is 0.
     """
     deadline = time.perf_counter() + float(time_limit)
@@ -70,8 +73,7 @@ def lower_bound_point(M: np.ndarray, s: BlockStructure, *, rng: np.random.Genera
         return _zero(L, 0, "M = 0")
     ws = None if warm_delta is None else warm_start(M, L, warm_delta)
     if not s.complex_only:
-        cands, total = mixed_candidates(M[None], L, rng, restarts, max_iter, deadline, warm=[ws])
-        return refine_mixed(M, s, L, cands[0], deadline, int(total[0]), target=target)
+        return _real_or_mixed(M, s, L, rng, restarts, max_iter, deadline, ws, target, edges)
     r = closed_form(M, s)
     if r is not None:
         return r
@@ -97,3 +99,43 @@ def lower_bound_point(M: np.ndarray, s: BlockStructure, *, rng: np.random.Genera
     if best is None:
         return _zero(L, total, "power iteration found no destabilising perturbation")
     return LowerPoint(best.value, best.delta, best.method, total, best.note)
+
+
+def _unit_complex_part(L: _Layout, delta: np.ndarray) -> np.ndarray | None:
+    """The complex blocks of a witness, each scaled to unit norm, real blocks zero (None if all vanish)."""
+    Q = np.zeros((L.m, L.p), complex)
+    s = L.s
+    for i in L.phase_blocks:
+        Di = delta[s.w_slice(i), s.z_slice(i)]
+        n = np.linalg.norm(Di, 2)
+        if n > 0:
+            Q[s.w_slice(i), s.z_slice(i)] = Di / n
+    return Q if np.any(Q) else None
+
+
+def _real_or_mixed(M, s, L, rng, restarts, max_iter, deadline, ws, target, edges) -> LowerPoint:
+    r"""Real and mixed structures. More effort never gives less: the deterministic edge enumeration, then
+    ``restarts`` independent searches, start ``j`` drawing from its own child stream of ``rng`` (the same
+    for every ``restarts ≥ j``), and the best checked witness of all of them is kept."""
+    best, total = None, 0
+    if edges:
+        cands = edge_candidates(M, L, None, deadline)
+        if cands:
+            best = refine_mixed(M, s, L, cands, deadline, 0, n_restore=len(cands), target=target)
+    for j in range(restarts):
+        if (best is not None and best.value >= target) or (j > 0 and time.perf_counter() > deadline):
+            break
+        child = rng.spawn(1)[0]        # the j-th child stream: the same whatever `restarts` is
+        cands, its = mixed_candidates(M[None], L, child, 1, max_iter, deadline, warm=[ws if j == 0 else None])
+        total += int(its[0])
+        best = _better(best, refine_mixed(M, s, L, cands[0], deadline, total, target=target))
+    # mixed: the edges again with the complex blocks of the best witness
+    if edges and L.phase_blocks.size and best is not None and best.value > 0 and best.value < target:
+        Qc = _unit_complex_part(L, best.delta)
+        cands = edge_candidates(M, L, Qc, deadline) if Qc is not None else []
+        if cands:
+            best = _better(best, refine_mixed(M, s, L, cands, deadline, total, n_restore=len(cands),
+                                              target=target))
+    if best is None:
+        return _zero(L, total, "no real destabilising perturbation found")
+    return best
