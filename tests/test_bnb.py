@@ -145,3 +145,19 @@ def test_bad_types_name_the_argument():
         mu_bnb(np.eye(2), [[-1, 0]] * 2, lower=0.5)
     with pytest.raises(MuInputError, match="one p×m matrix"):
         mu_bnb(np.stack([np.eye(2)] * 2), [[-1, 0]] * 2)
+
+
+def test_bnb_at_a_sweeps_peak_tightens_it():
+    import control
+    from mubounds import mu_sweep
+    from mubounds.bnb import bnb_at_peak
+    rng = np.random.default_rng(4)
+    A = np.array([[-0.3, 2.0, 0.0], [-2.0, -0.3, 0.5], [0.0, -0.5, -1.0]])
+    G = control.ss(A, rng.standard_normal((3, 2)), rng.standard_normal((2, 3)), 0.2 * rng.standard_normal((2, 2)))
+    blk = [[-1, 0]] * 2
+    sw = mu_sweep(G, blk, np.logspace(-1, 1, 30), executor="serial")
+    pk = bnb_at_peak(G, blk, sw, rtol=0.01, max_nodes=300)
+    assert pk.verify()
+    assert sw.peak_lower <= pk.lower <= pk.upper <= sw.peak * (1 + 1e-12)
+    assert pk.gap <= sw.peak / sw.peak_lower - 1 + 1e-12
+    assert pk.gap <= 0.01 < sw.peak / sw.peak_lower - 1     # 16.7% before

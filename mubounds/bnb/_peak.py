@@ -1,0 +1,68 @@
+r"""Branch and bound at a sweep's peak: every grid frequency whose upper bound could still be the peak.
+
+With ``ℓ*`` the sweep's best lower bound (a checked Δ at some frequency), the peak is within ``rtol`` once
+every frequency's upper bound is at most ``ℓ*(1 + rtol)``; :func:`bnb_at_peak` runs :func:`~._search.mu_bnb`
+with that ``goal`` at each grid point above it (and at the refined peak), the highest first. A better local
+lower bound found on the way raises ``ℓ*``. Frequencies not reached within ``max_points`` keep their sweep
+bound, so ``upper`` is always the maximum of certified bounds over the grid and the refined peak.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..frequency import frequency_response
+from ..structure import as_structure
+from ._search import mu_bnb
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PeakBnb:
+    """``lower ≤ max_ω μ(ω)`` (checked witness at ``lower_omega``) and ``upper ≥ μ(ω)`` at every grid point
+    and the refined peak; ``points`` maps each frequency branched on to its :class:`~._result.BnbResult`."""
+
+    upper: float
+    upper_omega: float
+    lower: float
+    lower_omega: float
+    gap: float
+    points: dict = field(repr=False)
+    elapsed: float = 0.0
+
+    def verify(self) -> bool:
+        return all(bool(r.verify()) for r in self.points.values())
+
+
+def bnb_at_peak(sys, blk, sweep, *, rtol: float = 0.01, max_points: int | None = None, **options) -> PeakBnb:
+    """Tighten a :class:`~mubounds.sweep.SweepResult`'s peak by branch and bound (``options`` go to
+    :func:`mu_bnb`, e.g. ``max_nodes``, ``time_limit`` per point)."""
+    t0 = time.perf_counter()
+    s = as_structure(blk)
+    lower, lower_w = float(sweep.peak_lower), float(sweep.peak_lower_omega)
+    omegas = np.r_[np.asarray(sweep.omega, float), float(sweep.peak_omega)]
+    uppers = np.r_[np.asarray(sweep.upper, float), float(sweep.peak)]
+    order = np.argsort(-uppers, kind="stable")
+    done: dict = {}
+    for j in order:
+        goal = lower * (1 + 0.95 * rtol)
+        if uppers[j] <= goal or (max_points is not None and len(done) >= max_points):
+            break
+        w = float(omegas[j])
+        if w in done:
+            continue
+        r = mu_bnb(frequency_response(sys, [w])[0], s, rtol=rtol, goal=goal if lower > 0 else None, **options)
+        done[w] = r
+        uppers[j] = min(uppers[j], r.upper)
+        if r.lower > lower:
+            lower, lower_w = r.lower, w
+        log.info("bnb_at_peak: ω = %.4g: %.5g ≤ μ ≤ %.5g (%s)", w, r.lower, r.upper, r.status.name)
+    k = int(np.argmax(uppers))
+    upper = float(uppers[k])
+    gap = upper / lower - 1 if lower > 0 else np.inf
+    return PeakBnb(upper, float(omegas[k]), lower, lower_w, gap, done, time.perf_counter() - t0)
