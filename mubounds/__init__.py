@@ -1,6 +1,12 @@
 """mubounds: certified upper and lower bounds on the structured singular value μ.
 
-Public entry points: :func:`mu_upper`, :func:`mu_lower` (and, for frequency sweeps, :func:`mu_sweep`).
+Entry points: :func:`mu_upper` (:mod:`.upper`: a dispatcher over registered LMI solvers), :func:`mu_lower`
+(:mod:`.lower`: power iterations, the real-parameter search), :func:`mu_sweep` (:mod:`.sweep`: bounds on a
+frequency grid, the peak refined), :func:`mu_peak` (:mod:`.axis`: a bound certified on whole frequency
+intervals covering [0, ∞]), :func:`mu_bnb` (:mod:`.bnb`: branch and bound on real parameters).
+Underneath: :mod:`.structure`, :mod:`.certificate` (why a number is a bound), :mod:`.duality` (how far it is
+from the LMI optimum), :mod:`.balancing`, :mod:`.frequency`; synthesis in :mod:`.hinf`, :mod:`.dkit`,
+:mod:`.synthesis`.
 """
 
 from .errors import MuError, MuInputError, MuSolverWarning, MuTypeError, UnstableSystemError
@@ -11,10 +17,12 @@ from .upper import mu_upper
 from .lower import mu_lower
 from .frequency import check_stable, frequency_response
 from .sweep import SweepResult, mu_sweep
+from .axis import PeakCertificate, mu_peak
 from .bnb import BnbResult, mu_bnb
 
 __all__ = [
-    "mu_upper", "mu_lower", "mu_sweep", "SweepResult", "frequency_response", "check_stable",
+    "mu_upper", "mu_lower", "mu_sweep", "SweepResult", "mu_peak", "PeakCertificate",
+    "frequency_response", "check_stable",
     "Block", "BlockStructure", "as_structure", "complex_scalar", "full_block", "real_scalar",
     "Scalings", "UpperBound", "LowerBound", "BoundStack",
     "MuError", "MuInputError", "MuTypeError", "MuSolverWarning", "UnstableSystemError",

@@ -22,6 +22,7 @@ from .lower import mu_lower
 from .errors import MuInputError
 from .frequency import check_stable, frequency_response
 from .parallel import chunks, default_executor
+from .peak_search import bounded_max
 from .results import LowerBound, UpperBound
 from .structure import BlockStructure, as_structure
 from .validation import as_matrix_stack, check_frequencies, check_options
@@ -95,22 +96,6 @@ def _evaluate_chunk(M: np.ndarray, blk: BlockStructure, upper_opts: dict, lower_
     # the upper bounds are the lower search's targets: a point whose lower bound meets them is done
     lo = mu_lower(M, blk, **{"target": up.value, **lower_opts}) if lower_opts is not None else None
     return up.points, (lo.points if lo is not None else None)
-
-
-def _bounded_max(f, a: float, b: float, evals: int, xatol: float = 1e-5):
-    """Maximise f on [a, b] (log ω) by Brent's bounded method (golden section with parabolic steps: a
-    smooth peak converges superlinearly); returns the best (x, value, payload) evaluated."""
-    from scipy.optimize import minimize_scalar
-
-    seen = []
-
-    def neg(x):
-        v, p = f(x)
-        seen.append((x, v, p))
-        return -v
-
-    minimize_scalar(neg, bounds=(a, b), method="bounded", options=dict(xatol=xatol, maxiter=evals))
-    return max(seen, key=lambda t: t[1])
 
 
 def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool = True,
@@ -227,7 +212,7 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
             bar.advance()
             return u.value, u
 
-        x, v, pt = _bounded_max(f, np.log(w[k - 1]), np.log(w[k + 1]), refine_evals)
+        x, v, pt = bounded_max(f, np.log(w[k - 1]), np.log(w[k + 1]), refine_evals)
         bar.done = bar.total - 1
         bar.advance()
         if pt is not None and v > peak:

@@ -1,0 +1,185 @@
+r"""Whole-axis certificates: a μ upper bound valid for every frequency of ``[ω_lo, ω_hi]`` (default
+``[0, ∞]``), not only at grid points.
+
+:func:`mu_peak` covers the range with intervals on each of which one constant set of D,G scalings certifies
+``μ(M(jω)) ≤ level`` (:mod:`._kyp`: the ends are where ``Φ(jω)`` becomes singular, found by a Hamiltonian
+eigenproblem; :mod:`._cover`: the covering loop, every interval validated pointwise). The certified bound is
+the largest level; the lower bound comes from power iteration at the carving centres with the highest
+pointwise bounds, with its destabilising Δ.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MuInputError
+from ..frequency import check_stable, state_space_data
+from ..lower import mu_lower
+from ..peak_search import bounded_max
+from ..upper import mu_upper
+from ..results import LowerBound
+from ..structure import BlockStructure, as_structure
+from ..validation import check_positive_float, check_positive_int
+from ._cover import CHECK_POINTS, Interval, _sample, cover, interval_holds, response
+
+__all__ = ["mu_peak", "PeakCertificate", "Interval"]
+
+# Points of the initial grid per decade (they set the first carving level and its scalings).
+GRID_PER_DECADE = 6
+# Centres whose pointwise bound is searched from below for the lower bound.
+LOWER_CENTRES = 6
+# Local maxima of the grid refined before covering, and the evaluations each.
+REFINED_PEAKS, REFINE_EVALS = 3, 12
+
+
+@dataclass(frozen=True)
+class PeakCertificate:
+    r"""``μ(M(jω)) ≤ upper`` for every ω in ``omega_range`` (when ``complete``), with the lower bound
+    ``lower ≤ μ(M(jω_lower))`` and its witness ``delta`` (``I − M(jω_lower)Δ`` singular, ``σ̄(Δ) = 1/lower``).
+    ``intervals`` (k×3: ``ω_lo, ω_hi, level``, sorted) cover the range; ``scalings[i]`` certifies row i.
+    ``uncovered`` lists what is left when the interval cap or the time limit was hit (``complete`` False:
+    ``upper`` then holds on the covered intervals only, and ``status`` says so)."""
+
+    upper: float
+    lower: float
+    omega: float
+    delta: np.ndarray = field(repr=False)
+    intervals: np.ndarray = field(repr=False)
+    scalings: tuple = field(repr=False)
+    complete: bool
+    status: str
+    omega_range: tuple
+    uncovered: tuple = ()
+    point_evaluations: int = 0
+    elapsed: float = 0.0
+    lower_point: LowerBound | None = field(default=None, repr=False)
+    _system: tuple = field(default=(), repr=False)
+    structure: BlockStructure | None = field(default=None, repr=False)
+
+    @property
+    def peak_omega(self) -> float:
+        """Centre of the interval with the highest level (where the certified bound is set)."""
+        k = int(np.argmax(self.intervals[:, 2]))
+        return float(self.intervals[k, 0] if self.intervals[k, 0] == self.intervals[k, 1] else
+                     self._centres[k])
+
+    @property
+    def _centres(self):
+        return [c for c in self.__dict__.get("_centre_list", ())]
+
+    def verify(self, points: int = 2 * CHECK_POINTS) -> bool:
+        """Re-check every interval's certificate at its ends and at ``points`` interior points placed
+        differently from the covering's own checks, the intervals' union against the range, and the lower
+        bound's witness."""
+        A, B, C, D = self._system
+        iv = self.intervals
+        for (lo, hi, lev), sc in zip(iv, self.scalings):
+            if lev > self.upper * (1 + 1e-15):
+                return False
+            if not interval_holds(A, B, C, D, sc, float(lev), _sample(lo, hi, points, offset=0.31)).all():
+                return False
+        if self.complete:
+            lo, hi = self.omega_range
+            order = np.argsort(iv[:, 0])
+            reach = lo
+            for a, b, _ in iv[order]:
+                if a > reach:
+                    return False
+                reach = max(reach, b)
+            if reach < hi:
+                return False
+        return self.lower_point is None or bool(self.lower_point.verify())
+
+
+def _grid(A: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Log grid over the poles' frequency range (two decades beyond), clipped to [lo, hi], plus its ends."""
+    p = np.abs(np.linalg.eigvals(A)) if A.size else np.array([1.0])
+    p = p[p > 0] if np.any(p > 0) else np.array([1.0])
+    a, b = np.log10(p.min()) - 2, np.log10(p.max()) + 2
+    w = np.logspace(a, b, max(int((b - a) * GRID_PER_DECADE), 8))
+    return w[(w >= lo) & (w <= hi)]
+
+
+def _refined_peaks(A, B, C, D, s, grid, ups, uopts) -> list:
+    """``(ω, UpperBound)`` at the refined local maxima of the grid's pointwise bound (the largest few)."""
+    v = np.asarray(ups.value)
+    fin = np.isfinite(grid)
+    is_max = [k for k in range(1, len(grid) - 1) if fin[k + 1] and grid[k - 1] > 0 and v[k] >= v[k - 1]
+              and v[k] >= v[k + 1]]
+    out = []
+    for k in sorted(is_max, key=lambda k: -v[k])[:REFINED_PEAKS]:
+        def f(x, start=ups[k].scalings):
+            u = mu_upper(response(A, B, C, D, np.array([np.exp(x)]))[0], s, start=start, **uopts)
+            return u.value, u
+        x, val, u = bounded_max(f, np.log(grid[k - 1]), np.log(grid[k + 1]), REFINE_EVALS)
+        if val > v[k]:
+            out.append((float(np.exp(x)), u))
+    return out
+
+
+def mu_peak(sys, blk, omega_range=(0.0, np.inf), *, eps: float = 2e-3, max_intervals: int = 400,
+            time_limit: float | None = None, lower: bool = True, seed: int = 0, check_stability: bool = True,
+            upper_options: dict | None = None) -> PeakCertificate:
+    r"""The μ upper bound of a stable continuous-time system valid for every ω in ``omega_range``.
+
+    Each interval ``[ω_a, ω_b]`` of the result carries constant scalings with
+    ``M(jω)ᴴ P_z M(jω) + j(M(jω)ᴴ G − Gᴴ M(jω)) − level² P_w ⪯ 0`` on all of it: between the interval's
+    ends ``det Φ(jω) ≠ 0`` (the crossings of a Hamiltonian eigenproblem), and ``Φ ⪯ 0`` is checked pointwise
+    at the ends and interior points. ``upper = max level ≥ μ(M(jω))`` on the union, which covers the range
+    (ω = 0 and ω = ∞ included). ``eps``: the carving margin (level ≥ (1 + eps)·the centre's bound: the
+    result is within a few ``eps`` of the pointwise peak); ``max_intervals`` / ``time_limit``: caps, after
+    which the valid bound so far is returned with ``complete=False``. ``lower``: power iteration at the
+    centres with the highest bounds. A single full block gives the H∞ norm with its certificate.
+    """
+    t0 = time.perf_counter()
+    s = as_structure(blk)
+    A, B, C, D = state_space_data(sys)
+    if D.shape != (s.p, s.m):
+        raise MuInputError(f"the system is {D.shape[0]}×{D.shape[1]}; the structure needs {s.p}×{s.m}")
+    try:
+        lo, hi = (float(x) for x in omega_range)
+    except (TypeError, ValueError):
+        raise MuInputError("omega_range must be a pair (ω_lo, ω_hi) with 0 ≤ ω_lo < ω_hi ≤ inf") from None
+    if not (0.0 <= lo < hi) or np.isnan(hi):
+        raise MuInputError(f"omega_range must satisfy 0 ≤ ω_lo < ω_hi ≤ inf, got {omega_range!r}")
+    eps = check_positive_float(eps, "eps")
+    max_intervals = check_positive_int(max_intervals, "max_intervals")
+    deadline = t0 + (np.inf if time_limit is None else check_positive_float(time_limit, "time_limit"))
+    if check_stability:
+        check_stable(sys, "system")
+    uopts = dict(upper_options or {})
+    # the first level: the largest pointwise bound on a grid (the intervals far from the peak come out wide)
+    grid = np.unique(np.r_[[lo], _grid(A, lo, hi), [hi]])
+    ups = mu_upper(response(A, B, C, D, grid), s, **uopts)
+    seeds = list(zip(grid, ups))
+    seeds += _refined_peaks(A, B, C, D, s, grid, ups, uopts)
+    # the first level: the largest pointwise bound, the peak refined (far from it the intervals come out wide)
+    level0 = (1.0 + eps) * max(float(u.value) for _, u in seeds)
+    intervals, left, centres = cover(A, B, C, D, s, (lo, hi), eps=eps, max_intervals=max_intervals,
+                                     deadline=deadline, level0=level0, upper_options=uopts, seeds=seeds)
+    complete = not left
+    iv = np.array([[v.lo, v.hi, v.level] for v in intervals]) if intervals else np.zeros((0, 3))
+    order = np.argsort(iv[:, 0], kind="stable")
+    iv = iv[order]
+    scs = tuple(intervals[k].scalings for k in order)
+    upper = float(iv[:, 2].max()) if len(iv) else float("inf")
+    status = "certified on the whole range" if complete else \
+        (f"incomplete: {len(left)} piece(s) uncovered after {len(intervals)} intervals "
+         f"({'interval cap' if len(intervals) >= max_intervals else 'time limit'}); upper holds on the covered "
+         f"intervals only")
+    low_pt, w_low, delta = None, 0.0, np.zeros((s.m, s.p), complex)
+    if lower:
+        pts = sorted(centres, key=lambda t: -t[1])
+        ws = np.array([w for w, _ in pts[:LOWER_CENTRES]])
+        lows = mu_lower(response(A, B, C, D, ws), s, seed=seed, target=np.array([b for _, b in pts[:LOWER_CENTRES]]))
+        k = int(np.argmax(lows.value))
+        low_pt, w_low = lows[k], float(ws[k])
+        delta = low_pt.delta
+    out = PeakCertificate(upper, 0.0 if low_pt is None else float(low_pt.value), w_low, delta, iv, scs, complete,
+                          status, (lo, hi), tuple(left), len(centres), time.perf_counter() - t0,
+                          low_pt, (A, B, C, D), s)
+    object.__setattr__(out, "_centre_list", [intervals[k].centre for k in order])
+    return out
