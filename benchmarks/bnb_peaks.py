@@ -21,11 +21,14 @@ from mubounds.bnb import bnb_at_peak, mu_bnb
 log = logging.getLogger("bnb_peaks")
 
 
-def run(controllers=("k_x", "k_mu"), case="original", rtol=0.01, max_nodes=400, max_points=30) -> list[dict]:
+def run(controllers=("k_x", "k_mu"), case="original", rtol=0.01, max_nodes=400, max_points=30,
+        kinds=("rs_real", "rp")) -> list[dict]:
     rows = []
     for name in controllers:
         cl = closed_loop(case, name)
         for kind, blk, steps in (("rs_real", BLK_RS_REAL, None), ("rp", BLK_RP, 2)):
+            if kind not in kinds:
+                continue
             sys = analysed_system(kind, cl)
             sw = mu_sweep(sys, blk, Settings().omega(), grid_steps=steps)
             t = time.perf_counter()
@@ -53,10 +56,11 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rtol", type=float, default=0.01)
     ap.add_argument("--max-nodes", type=int, default=400)
-    ap.add_argument("--max-points", type=int, default=30)
+    ap.add_argument("--max-points", type=int, default=30, help="grid points branched on per peak (0: all)")
+    ap.add_argument("--kinds", default="rs_real,rp")
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
-    run(rtol=a.rtol, max_nodes=a.max_nodes, max_points=a.max_points)
+    run(rtol=a.rtol, max_nodes=a.max_nodes, max_points=a.max_points or None, kinds=tuple(a.kinds.split(",")))
 
 
 if __name__ == "__main__":
