@@ -10,7 +10,8 @@ skipped with a message) and k_h re-synthesised per case (``k_h_resynth``: NP, RS
 ``--resynth-wcperf`` adds its wcperf), on a process pool over (analysis, case, controller) tasks. It writes
 
 * ``DIR/<case>/<analysis>.json`` and figures (the per-analysis modules' outputs),
-* ``DIR/summary.json``: ``{"cases": {case: {"controllers": {name: {analysis: {"upper", "lower", "omega"}}}}}}``
+* ``DIR/summary.json``: ``{"cases": {case: {"controllers": {name: {analysis: {"upper", "lower", "omega",
+  "certified_upper", "certified_complete"}}}}}}`` (``certified_upper``: valid for every ω in [0, ∞])
   for analyses ``np``, ``rs_complex``, ``rs_real``, ``rp`` (plus per-case ``wcperf``, ``step``, ``gamma``
   entries and run information), ``provenance`` (:mod:`shuttle.provenance`: versions, git revision, controller
   file hashes) and ``reproducibility`` (:mod:`experiments.reproducibility`: which digits survive another
@@ -82,6 +83,9 @@ def summary(data: dict, settings: dict, run: dict) -> dict:
             for n, r in data[c].get(a, {}).items():
                 ctrls.setdefault(n, {})[a] = {"upper": finite(num(r["upper"])), "lower": finite(num(r["lower"]), 0.0),
                                               "omega": finite(num(r["omega"]), 0.0)}
+                if "certified" in r:  # valid for every ω in [0, ∞] (mubounds.mu_peak)
+                    ctrls[n][a]["certified_upper"] = finite(num(r["certified"]["upper"]))
+                    ctrls[n][a]["certified_complete"] = bool(r["certified"]["complete"])
         entry = {"controllers": {n: ctrls[n] for n in controller_order(ctrls)}}
         wc = data[c].get("wcperf", {})
         if wc:

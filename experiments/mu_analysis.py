@@ -25,6 +25,7 @@ from .common import (BLK_RP, BLK_RS_COMPLEX, BLK_RS_REAL, Settings, case_dir, cl
                      controller_order, write_json)
 
 BLOCKS = {"rs_complex": BLK_RS_COMPLEX, "rs_real": BLK_RS_REAL, "rp": BLK_RP}
+NP_BLOCK = BLK_RP[-1:]  # the performance block: σ̄ of the 9×6 channel as μ of one full block
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 #: per-analysis mu_sweep options (see the module docstring); None: the CLI's --grid-steps
 SWEEP_OPTIONS = {"rs_real": {"grid_steps": None},
@@ -32,11 +33,26 @@ SWEEP_OPTIONS = {"rs_real": {"grid_steps": None},
 
 
 def analysed_system(kind: str, cl):
-    """The part of the 18×15 closed loop that analysis ``kind`` bounds (the 9×9 aero channel for RS)."""
+    """The part of the 18×15 closed loop that analysis ``kind`` bounds (the 9×9 aero channel for RS, the
+    9×6 performance channel for NP)."""
     from shuttle import select
     if kind in ("rs_complex", "rs_real"):
         return select(cl, slice(0, 9), slice(0, 9), name="clp_RS")
+    if kind == "np":
+        return select(cl, slice(9, 18), slice(9, 15), name="clp_NP")
     return cl
+
+
+def certified_peak(sys, blk) -> dict:
+    """The whole-axis certificate (:func:`mubounds.mu_peak`): a bound valid for every ω in [0, ∞]."""
+    from mubounds import mu_peak
+
+    cert = mu_peak(sys, blk, lower=False, check_stability=False)  # the sweep checked stability
+    k = int(np.argmax(cert.intervals[:, 2])) if len(cert.intervals) else 0
+    return {"upper": float(cert.upper), "complete": bool(cert.complete), "status": cert.status,
+            "intervals": int(len(cert.intervals)), "verified": bool(cert.verify()),
+            "worst_interval": [float(x) for x in cert.intervals[k, :2]] if len(cert.intervals) else [],
+            "seconds": float(cert.elapsed)}
 
 
 def sigma_perf(cl, w) -> np.ndarray:
@@ -71,7 +87,9 @@ def compute_np(case: str, name: str, settings: Settings) -> dict:
     if dc > peak:
         peak, peak_w = dc, 0.0
     _, info = controller(name, case)
+    cert = certified_peak(analysed_system("np", cl), NP_BLOCK)
     return {"upper": peak, "lower": peak, "omega": peak_w, "lower_omega": peak_w, "grid_peak": grid_peak,
+            "certified": cert,
             "grid_peak_omega": grid_w, "dc": dc, "refined": refined, "peak_at_edge": k in (0, len(w) - 1),
             "controller_info": info, "curve": {"omega": w, "upper": s, "lower": s},
             "seconds": time.perf_counter() - t0}
@@ -107,6 +125,7 @@ def compute_mu(kind: str, case: str, name: str, settings: Settings) -> dict:
     if witness is not None and kind in ("rs_real", "rp"):
         d = np.real(np.diag(np.asarray(witness))[:9])
         out["worst_delta_real"] = d  # the destabilising real δ's (size 1/lower)
+    out["certified"] = certified_peak(sys, blk)
     t = time.perf_counter()
     out["certificates_verified"] = bool(sw.verify())
     out["verify_seconds"] = time.perf_counter() - t

@@ -67,9 +67,14 @@ def test_summary_shape(study):
         for n, per in ctrls.items():
             assert set(per) == set(ANALYSES), (case, n)
             for a, v in per.items():
-                assert set(v) == {"upper", "lower", "omega"}
-                assert all(isinstance(v[k], float) and math.isfinite(v[k]) for k in v), (case, n, a, v)
+                assert set(v) == {"upper", "lower", "omega", "certified_upper", "certified_complete"}
+                assert all(isinstance(v[k], float) and math.isfinite(v[k]) for k in ("upper", "lower", "omega",
+                                                                                     "certified_upper")), (case, n, a, v)
                 assert v["lower"] <= v["upper"] * (1 + 1e-6) + 1e-12, (case, n, a, v)
+                # the whole-axis bound holds at the pointwise peak too (the 8-point grid here can miss the
+                # peak by far: k_h's complex RS 1.26 on the grid, 3.24 certified)
+                assert v["certified_complete"], (case, n, a)
+                assert v["certified_upper"] >= v["upper"] * (1 - 1e-6), (case, n, a, v)
             assert per["np"]["lower"] == per["np"]["upper"]  # by construction: one σ̄ value stored twice
     assert check_summary(s) == []
     # The original-case re-synthesis reproduces the stored k_h's numbers, to the precision an H∞ design near
