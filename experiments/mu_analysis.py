@@ -52,6 +52,7 @@ def certified_peak(sys, blk) -> dict:
     return {"upper": float(cert.upper), "complete": bool(cert.complete), "status": cert.status,
             "intervals": int(len(cert.intervals)), "verified": bool(cert.verify()),
             "worst_interval": [float(x) for x in cert.intervals[k, :2]] if len(cert.intervals) else [],
+            "bands": cert.intervals,  # rows (ω_lo, ω_hi, level): the piecewise-constant certified bound
             "seconds": float(cert.elapsed)}
 
 
@@ -136,6 +137,15 @@ def compute_mu(kind: str, case: str, name: str, settings: Settings) -> dict:
     return out
 
 
+def _plot_bands(ax, bands: np.ndarray, w: np.ndarray, col, first: bool) -> None:
+    """The whole-axis certificate as steps: each interval's level over its ω range (clipped to the plot)."""
+    for k, (a, b, lev) in enumerate(bands):
+        a, b = max(a, w[0]), min(b, w[-1])
+        if b > a:
+            ax.plot([a, b], [lev, lev], color=col, lw=2.2, alpha=0.35, solid_capstyle="butt",
+                    label="certified for all ω (steps)" if first and k == 0 else None)
+
+
 def plot_case(kind: str, case: str, results: dict, path: Path) -> Path:
     """The guide's figure for one case: every controller's upper (solid) and lower (dashed) bound."""
     fig, ax = plots.figure()
@@ -151,6 +161,9 @@ def plot_case(kind: str, case: str, results: dict, path: Path) -> Path:
         ls = "-." if name == "k_h_resynth" else "-"
         ax.loglog(w, np.asarray(c["upper"], float), ls, color=col,
                   label=f"{name}: peak {r['upper']:.3g} at {r['omega']:.3g} rad/s")
+        bands = (r.get("certified") or {}).get("bands")
+        if bands is not None and len(bands):
+            _plot_bands(ax, np.asarray(bands, float), w, col, first=name == controller_order(results)[0])
         if kind != "np":
             lo = np.asarray(c["lower"], float)
             ax.loglog(w, np.where(lo > 0, lo, np.nan), ":", color=col, lw=1)

@@ -34,7 +34,8 @@ class SweepResult:
     """Bounds per frequency and the peak. ``upper``/``lower`` are arrays over ``omega``; ``peak`` is the
     (refined) largest upper bound at ``peak_omega``; ``peak_lower`` the largest lower bound found (at
     ``peak_lower_omega``, witness ``peak_delta``). ``fallback_points`` lists the grid indices whose upper bound
-    fell back to a weaker certified method."""
+    fell back to a weaker certified method. ``certificate`` (with ``certify=True``): the whole-axis bound of
+    :func:`mubounds.mu_peak`, valid for every ω ≥ 0, not only on the grid."""
 
     omega: np.ndarray
     upper: np.ndarray
@@ -52,12 +53,13 @@ class SweepResult:
     peak_at_edge: bool = False
     fallback_points: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     elapsed: float = 0.0
+    certificate: "PeakCertificate | None" = field(default=None, repr=False)
 
     def verify(self) -> bool:
         """Re-check every certificate (upper scalings and lower witnesses), grid and peak."""
         pts = list(self.upper_points) + list(self.lower_points)
         pts += [p for p in (self.peak_upper_point, self.peak_lower_point) if p is not None]
-        return all(bool(p.verify()) for p in pts)
+        return all(bool(p.verify()) for p in pts) and (self.certificate is None or self.certificate.verify())
 
 
 class Progress:
@@ -102,7 +104,8 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
              method: str = "lmi", executor: Executor | str | None = "auto", progress: bool = False,
              label: str = "mu sweep", check_stability: bool = True, refine_evals: int = 16, seed: int = 0,
              grid_steps: int | None = 2, polish: int = 3,
-             upper_options: dict | None = None, lower_options: dict | None = None) -> SweepResult:
+             upper_options: dict | None = None, lower_options: dict | None = None,
+             certify: bool = False) -> SweepResult:
     r"""Bounds on ``μ_Δ(M(jω))`` over a frequency grid, with the peak refined between grid points.
 
     ``sys_or_data``: a python-control system (its nominal stability is checked first: μ is meaningless
@@ -115,7 +118,8 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
     (``grid_steps=None``: every point at full accuracy).
     ``executor``: ``"auto"`` (a process pool on all cores for grids of ≥ 16 points),
     ``"serial"``/``None``, or any ``concurrent.futures.Executor`` (e.g. ``dask.distributed``'s
-    ``client.get_executor()``); results are identical whichever runs them.
+    ``client.get_executor()``); results are identical whichever runs them. ``certify``: attach the whole-axis
+    certificate (:func:`mubounds.mu_peak`) as ``result.certificate``: a bound valid for every ω ≥ 0.
     """
     s = as_structure(blk)
     t0 = time.perf_counter()
@@ -149,6 +153,9 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
                                f"got shape {data.shape}")
         refine = False
     data, _ = as_matrix_stack(data, s, "frequency response")
+    if certify and not isinstance(sys_or_data, (control.StateSpace, control.TransferFunction)):
+        raise MuInputError("certify=True needs a state-space or transfer-function system (a whole-axis "
+                           "certificate needs the model between the grid points)")
     if not (executor in ("auto", "serial", None) or isinstance(executor, Executor)):
         raise MuInputError(f"executor must be 'auto', 'serial', None or a concurrent.futures.Executor, "
                            f"got {executor!r}")
@@ -229,9 +236,15 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
         bar.done = bar.total - 1
         bar.advance()
     fb = np.array([i for i, p in enumerate(ups) if p.fallback], dtype=int)
+    cert = None
+    if certify:
+        from .axis import mu_peak
+
+        cert = mu_peak(sys_or_data, s, lower=False, check_stability=False, upper_options=upper_options)
     return SweepResult(
         omega=w, upper=upper, lower=lowv, upper_points=tuple(ups), lower_points=tuple(los) if lower else (),
         peak=peak, peak_omega=peak_w, peak_upper_point=peak_pt,
         peak_lower=float(best_lower_pt.value) if lower else 0.0, peak_lower_omega=best_lower_w,
         peak_delta=best_lower_pt.delta if lower else None, peak_lower_point=best_lower_pt,
-        refined=refined, peak_at_edge=at_edge, fallback_points=fb, elapsed=time.perf_counter() - t0)
+        refined=refined, peak_at_edge=at_edge, fallback_points=fb, elapsed=time.perf_counter() - t0,
+        certificate=cert)

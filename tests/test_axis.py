@@ -4,7 +4,7 @@ import control
 import numpy as np
 import pytest
 
-from mubounds import MuInputError, UnstableSystemError, as_structure, mu_lower, mu_peak, mu_upper
+from mubounds import MuInputError, UnstableSystemError, as_structure, mu_lower, mu_peak, mu_sweep, mu_upper
 from mubounds.axis._cover import response
 
 KINDS = {"complex": [[1, 1]] * 3, "mixed": [[-1, 0], [1, 1], [2, 2]], "real": [[-1, 0]] * 3,
@@ -89,3 +89,12 @@ def test_bad_input_gets_the_package_errors():
         mu_peak(sys, [[1, 1]] * 2)
     with pytest.raises(UnstableSystemError):
         mu_peak(control.tf([1.0], [1.0, -1.0]), [[1, 1]])
+
+
+def test_a_sweep_can_carry_its_whole_axis_certificate():
+    sys, blk = _system("mixed", 6), KINDS["mixed"]
+    sw = mu_sweep(sys, blk, np.logspace(-2, 2, 12), certify=True, executor="serial")
+    assert sw.certificate is not None and sw.certificate.complete and sw.verify()
+    assert sw.certificate.upper >= sw.peak * (1 - 1e-9)
+    with pytest.raises(MuInputError, match="certify"):
+        mu_sweep(np.ones((3, 4, 4)), blk, [1.0, 2.0, 3.0], certify=True)
