@@ -139,11 +139,12 @@ def compute_mu(kind: str, case: str, name: str, settings: Settings) -> dict:
 
 def _plot_bands(ax, bands: np.ndarray, w: np.ndarray, col, first: bool) -> None:
     """The whole-axis certificate as steps: each interval's level over its ω range (clipped to the plot)."""
-    for k, (a, b, lev) in enumerate(bands):
+    for a, b, lev in bands:
         a, b = max(a, w[0]), min(b, w[-1])
         if b > a:
             ax.plot([a, b], [lev, lev], color=col, lw=2.2, alpha=0.35, solid_capstyle="butt",
-                    label="certified for all ω (steps)" if first and k == 0 else None)
+                    label="bound certified for all ω" if first else None)
+            first = False
 
 
 def plot_case(kind: str, case: str, results: dict, path: Path) -> Path:
