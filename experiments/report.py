@@ -522,12 +522,15 @@ def build(data, cmp, figs, run_info, out, *, provenance=None, reproducibility=No
     _guide_section(doc, data)
     h, rows = certified_table(data, names)
     if rows:
-        ncert = sum(1 for r in rows for x in r[2:] if x != "–")
+        ratios = [num(r["certified"]["upper"]) / num(r["upper"]) for c in CASE_NAMES for a in MU_ANALYSES
+                  for r in data.get(c, {}).get(a, {}).values() if r.get("certified") and num(r["upper"]) > 0]
+        ncert = len(ratios)
         doc.p(f"Every peak below is certified for all frequencies, not only at grid points: for each of the {ncert} "
               "analyses the frequency axis [0, ∞] is covered by intervals on each of which one set of D,G scalings "
               "proves μ ≤ the stated bound (interval ends from the imaginary eigenvalues of a Hamiltonian matrix, "
-              "every interval re-checked pointwise). The certified bound lies within 0.2% (the carving margin) of "
-              "the pointwise peak; ω = 0 and ω = ∞ are inside the covering.")
+              "every interval re-checked pointwise; ω = 0 and ω = ∞ inside the covering). The certified bounds are "
+              f"{fp(100 * (min(ratios) - 1))} to {fp(100 * (max(ratios) - 1))} above the pointwise peaks of the grid "
+              "(the carving margin is 0.2%; more means the grid missed part of a peak).")
         doc.table("Peaks certified on the whole frequency axis (upper bounds valid for every ω ≥ 0).", h, rows)
     for key, cap in (("np", "Nominal performance (guide figure 7-36)"),
                      ("rs_complex", "Robust stability, complex aero uncertainty (figure 7-38)"),
