@@ -33,7 +33,8 @@ def state_space_data(sys) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
 
 
 def frequency_response(sys, omega) -> np.ndarray:
-    r"""``G(jω) = C (jωI − A)^{-1} B + D`` at every ω: an (nw, p, m) complex array.
+    r"""``G(jω) = C (jωI − A)^{-1} B + D`` at every ω of ``omega`` (rad/s) for the python-control system
+    ``sys``: an (nw, p, m) complex array.
 
     Solved directly on the given realisation (batched over ω): an orthogonal reduction first would mix
     the sparse, badly scaled state-space data of an interconnection and lose the small entries.
@@ -57,7 +58,8 @@ def poles(sys) -> np.ndarray:
 
 
 def check_stable(sys, name: str = "system", margin: float = 1e-9) -> np.ndarray:
-    """Raise :class:`UnstableSystemError` unless every pole has ``Re p < −margin·max(1, |p|)``; return the poles."""
+    """Raise :class:`UnstableSystemError` unless every pole of ``sys`` has ``Re p < −margin·max(1, |p|)``
+    (``name`` names the system in the message); return the poles."""
     p = poles(sys)
     if p.size:
         bad = p.real >= -margin * np.maximum(1.0, np.abs(p))

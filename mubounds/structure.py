@@ -286,7 +286,8 @@ class BlockStructure:
 
 
 def as_structure(blk) -> BlockStructure:
-    """Accept a :class:`BlockStructure`, a sequence of :class:`Block`, or μ-Tools rows."""
+    """``blk`` as a :class:`BlockStructure`: it may be one already, a sequence of :class:`Block`, or μ-Tools
+    rows (``[-r, 0]`` real scalar, ``[r, 0]`` complex scalar, ``[r, c]`` full block)."""
     if isinstance(blk, BlockStructure):
         return blk
     if isinstance(blk, Block):

@@ -120,6 +120,10 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
     ``"serial"``/``None``, or any ``concurrent.futures.Executor`` (e.g. ``dask.distributed``'s
     ``client.get_executor()``); results are identical whichever runs them. ``certify``: attach the whole-axis
     certificate (:func:`mubounds.mu_peak`) as ``result.certificate``: a bound valid for every ω ≥ 0.
+    ``lower``: compute lower bounds (``lower_options`` are :func:`mu_lower`'s keywords, ``seed`` its random
+    stream); ``method``: the upper-bound method of :func:`mu_upper`; ``progress``/``label``: a progress bar on
+    stderr; ``check_stability``: refuse an unstable nominal loop; ``refine_evals``: evaluations of the peak
+    refinement.
     """
     s = as_structure(blk)
     t0 = time.perf_counter()

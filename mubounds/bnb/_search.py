@@ -78,7 +78,8 @@ def mu_bnb(M, blk, *, rtol: float = 0.01, max_nodes: int = 2000, time_limit: flo
     of this ``M`` to start from; ``upper``: a known :class:`~mubounds.results.UpperBound` of it (else
     :func:`mu_upper` is called); ``node_lower``: search each unresolved leaf for a destabilising Δ too;
     ``goal``: enough to prove ``μ ≤ goal`` (e.g. ``(1 + rtol)`` times a lower bound found at another
-    frequency): the target is then ``max(goal, lower·(1 + 0.95·rtol))``.
+    frequency): the target is then ``max(goal, lower·(1 + 0.95·rtol))``. ``batch``: leaves solved per
+    stacked LMI call; ``seed``: the random stream of the lower-bound searches.
     """
     t0 = time.perf_counter()
     s = as_structure(blk)

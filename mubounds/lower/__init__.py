@@ -71,7 +71,8 @@ def mu_lower(M, blk, *, seed: int = 0, restarts: int = 4, max_iter: int = 200, t
     Power iteration (Packard–Doyle for complex structures, Young–Doyle for mixed ones) from ``restarts``
     random starts drawn from ``numpy.random.default_rng(seed)``, plus a real-parameter search for real
     blocks; every candidate is scaled to exact singularity and re-checked before it is returned
-    (``value = 0`` with ``delta = 0`` when none is found). ``time_limit`` is in seconds per matrix.
+    (``value = 0`` with ``delta = 0`` when none is found). ``max_iter``: power iterations per start;
+    ``time_limit`` is in seconds per matrix.
 
     A single matrix gets the full search. A stack (nw, p, m) is searched as a whole: the power iterations
     of all points run batched, and (with ``warm_start``) each point also starts from its neighbours'
