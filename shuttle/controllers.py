@@ -6,13 +6,18 @@ Every controller maps the 5 signals ``[φ_cmd, p, r, n_y, φ]`` (olic outputs 19
 ``k_h`` is the guide's H∞ controller: synthesis on ``olic`` without the uncertainty channels
 (``sel(olic, 10:23, 10:17)``: 9 errors + 5 measurements × 6 exogenous signals + 2 controls) by a γ
 bisection in [0, 5] with tolerance 0.1 (``hinfsyn(olic_h, 5, 2, 0, 5, 0.1)``); it ignores the aero
-uncertainty entirely. ``k_x`` and ``k_mu`` (D-K iteration) are added by the D-K work through the same
-:func:`save_controller` / :data:`DESIGNERS` mechanism.
+uncertainty entirely. ``k_x`` and ``k_mu_complex`` (complex D-K iteration) and ``k_mu`` (mixed μ-synthesis
+from ``k_mu_complex``, :func:`shuttle.designs.design_k_mu_mixed`) use the same :func:`save_controller` /
+:data:`DESIGNERS` mechanism. ``k_mu_complex.npz`` is byte for byte the complex D-K controller that was stored
+as ``k_mu`` before the mixed design (its ``meta["name"]`` still says ``k_mu``; SHA-256 pinned in
+tests/test_shuttle.py).
 
 Stored form: ``shuttle/data/<name>.npz`` with arrays ``A, B, C, D`` and ``meta``, a JSON string (how it was
 made, γ, case, date, library versions, channel names). Regenerate with::
 
     python -m shuttle.controllers --regenerate k_h
+    python -m shuttle.controllers --regenerate k_mu_complex   # complex D-K, ~8 min
+    python -m shuttle.controllers --regenerate k_mu           # mixed, from the stored k_mu_complex, ~15 min
 """
 
 from __future__ import annotations
@@ -165,8 +170,15 @@ def make_k_h(case: "str | ActuatorCase" = "original") -> tuple[control.StateSpac
 
 
 def make_k_mu(case: "str | ActuatorCase" = "original") -> tuple[control.StateSpace, dict]:
-    """Design ``k_mu`` (complex D-K iteration, :func:`shuttle.designs.design_k_mu`) with provenance."""
-    from .designs import make_k_mu as _make
+    """Design ``k_mu`` (mixed μ-synthesis by direct descent from ``k_mu_complex``,
+    :func:`shuttle.designs.design_k_mu_mixed`) with provenance."""
+    from .designs import make_k_mu_mixed as _make
+    return _make(case)
+
+
+def make_k_mu_complex(case: "str | ActuatorCase" = "original") -> tuple[control.StateSpace, dict]:
+    """Design ``k_mu_complex`` (complex D-K iteration, :func:`shuttle.designs.design_k_mu`) with provenance."""
+    from .designs import make_k_mu_complex as _make
     return _make(case)
 
 
@@ -178,7 +190,7 @@ def make_k_x(case: "str | ActuatorCase" = "original") -> tuple[control.StateSpac
 
 #: name → function returning (controller, metadata). The D-K work registers k_x and k_mu here.
 DESIGNERS: dict[str, Callable[..., tuple[control.StateSpace, dict]]] = {
-    "k_h": make_k_h, "k_mu": make_k_mu, "k_x": make_k_x}
+    "k_h": make_k_h, "k_mu": make_k_mu, "k_mu_complex": make_k_mu_complex, "k_x": make_k_x}
 
 
 def regenerate(name: str, case: "str | ActuatorCase" = "original", *, directory: Path | None = None) -> Path:

@@ -1,6 +1,13 @@
-r"""μ-synthesis designs for the shuttle: ``k_mu`` (complex D-K iteration) and ``k_x`` (the k_h/k_mu tradeoff).
+r"""μ-synthesis designs for the shuttle: ``k_mu`` (mixed μ-synthesis), ``k_mu_complex`` (complex D-K
+iteration) and ``k_x`` (the k_h/k_mu tradeoff).
 
-``k_mu`` — D-K iteration (:func:`mubounds.dkit.dk_iteration`) on ``olic(case)`` with the 9 real aero
+``k_mu`` — mixed μ-synthesis (:func:`design_k_mu_mixed`): from ``k_mu_complex``, direct descent of the peak
+*mixed* μ upper bound (real aero parameters, ``RP_BLK``) over the 22-state controller's state-space entries
+(:func:`mubounds.synthesis.mixed_mu_descent`, stages :data:`MIXED_STAGES` on :data:`MIXED_OMEGA`); no D or G
+fits, the order stays 22. Certified (whole axis, :func:`mubounds.mu_peak`) RP upper bounds on the original
+case: k_mu_complex 1.0569 (lower 1.0183), k_mu see its ``meta["certified_RP_upper"]``.
+
+``k_mu_complex`` — D-K iteration (:func:`mubounds.dkit.dk_iteration`) on ``olic(case)`` with the 9 real aero
 uncertainties treated as complex scalars and the 6×9 complex performance block,
 ``blk = [[1, 1]] * 9 + [[6, 9]]`` (complex D-K: the real structure is only used in the analysis). D-step on
 :data:`DSTEP_OMEGA` (70 points, 1e-3 … 1e3 rad/s, so that a low-frequency peak just below the analysis
@@ -45,7 +52,8 @@ against complex and real aero uncertainty (μ upper bounds of the 9×9 channel b
 
 Regenerate the stored controllers with::
 
-    python -m shuttle.controllers --regenerate k_mu
+    python -m shuttle.controllers --regenerate k_mu_complex   # then
+    python -m shuttle.controllers --regenerate k_mu           # (starts from the stored k_mu_complex)
     python -m shuttle.controllers --regenerate k_x
 """
 
@@ -280,3 +288,105 @@ def make_k_mu(case: "str | ActuatorCase" = "original", *, analyse_result: bool =
 def make_k_x(case: "str | ActuatorCase" = "original", *, analyse_result: bool = True):
     """Design ``k_x`` and its provenance (``--regenerate k_x``)."""
     return _make(design_k_x(case), case, analyse_result)
+
+
+# --------------------------------------------------------------------------------------------------
+# k_mu: mixed μ-synthesis by direct descent from the complex D-K design
+
+#: Grid of the mixed design (ω = 0 plus 200 log-spaced points 1e-5 … 10^3.5 rad/s: the complex design's RP
+#: peak is a plateau below 0.05 rad/s, where the real parameters matter).
+MIXED_OMEGA = np.r_[0.0, np.logspace(-5, 3.5, 200)]
+#: The stages of :func:`mubounds.synthesis.mixed_mu_descent` that made the stored k_mu, in order, each from
+#: the previous one's controller: fixed LMI scalings first (q = 200, then 1000), then scalings optimised
+#: jointly with K (q = 1000, then 4000; the smooth maximum's overestimate ln(n)/q stalls the descent once the
+#: gains per step fall below it).
+MIXED_STAGES = (
+    {"joint": False, "q": 200.0, "inner_iterations": 25, "radius": 0.05, "iterations": 15},
+    {"joint": False, "q": 1000.0, "inner_iterations": 40, "radius": 0.2, "iterations": 24},
+    {"joint": True, "q": 1000.0, "inner_iterations": 60, "radius": 0.2, "iterations": 15},
+    {"joint": True, "q": 4000.0, "inner_iterations": 60, "radius": 0.1, "iterations": 13},
+)
+
+
+def design_k_mu_mixed(case: "str | ActuatorCase" = "original", *, start: control.StateSpace | None = None,
+                      stages=MIXED_STAGES, omega=None, verbose: bool = True):
+    """``k_mu``: mixed μ-synthesis by direct descent (:func:`mubounds.synthesis.mixed_mu_descent`) on
+    ``olic(case)`` with the real aero structure ``RP_BLK``, from ``start`` (default: the stored complex D-K
+    controller ``k_mu_complex``), through ``stages``; returns ``(K, meta)`` with the whole-axis certificate
+    of the result (:func:`mubounds.mu_peak`) in ``meta``. Takes ~10 minutes on 2 cores."""
+    import logging
+
+    from mubounds import mu_peak
+    from mubounds.synthesis import mixed_mu_descent
+
+    from .controllers import controller_metadata, load_controller
+    case = get_case(case)
+    omega = MIXED_OMEGA if omega is None else np.asarray(omega, float)
+    K = load_controller("k_mu_complex") if start is None else start
+    start_name = "k_mu_complex" if start is None else (start.name or "given")
+    P = olic(case)
+    if verbose:
+        logging.basicConfig(level=logging.INFO, format="%(relativeCreated)8.0f %(message)s")
+        logging.getLogger("mubounds.synthesis.direct").setLevel(logging.INFO)
+    t0 = time.perf_counter()
+    stage_records = []
+    for k, st in enumerate(stages):
+        res = mixed_mu_descent(P, RP_BLK, NMEAS, NCON, K, omega, **st)
+        K = res.controller
+        stage_records.append({"settings": dict(st), "initial_grid_peak": res.initial_peak,
+                              "grid_peak": res.peak, "accepted_steps": sum(r.accepted for r in res.records),
+                              "seconds": res.seconds, "table": res.table()})
+        if verbose:
+            print(f"stage {k}: grid peak {res.initial_peak:.5f} -> {res.peak:.5f} ({res.seconds:.0f} s)", flush=True)
+    seconds = time.perf_counter() - t0
+    K = control.ss(K.A, K.B, K.C, K.D, inputs=list(MEASUREMENTS), outputs=list(CONTROLS),
+                   states=[f"k{i}" for i in range(K.nstates)], name="k_mu")
+    cl = closed_loop(P, K)
+    cert = mu_peak(cl, RP_BLK)
+    meta = {
+        "description": ("mu-synthesis controller k_mu: mixed (real aero + complex performance) mu-synthesis by "
+                        "direct descent on the controller's state-space entries from the complex D-K design "
+                        "k_mu_complex"),
+        "method": ("mubounds.synthesis.mixed_mu_descent: per-frequency mixed LMI scalings (mu_upper, blk "
+                   "[[-1,0]]*9+[[6,9]]), smooth maximum over the top pencil eigenvalues of the fixed/jointly "
+                   "optimised D,G scalings at every grid point, L-BFGS-B on (A_K, B_K, C_K, D_K) in a trust "
+                   "region, step accepted if the closed loop is stable and the recomputed grid peak dropped"),
+        "command": f"python -m shuttle.controllers --regenerate k_mu --case {case.name}",
+        "case": case.describe(),
+        "start": start_name,
+        "start_meta_saved": (controller_metadata("k_mu_complex").get("saved") if start is None else None),
+        "blk": RP_BLK,
+        "omega": {"zero": True, "min": float(omega[omega > 0].min()), "max": float(omega.max()),
+                  "points": int(omega.size), "spacing": "log"},
+        "stages": stage_records,
+        "iterations": sum(len(r["table"].splitlines()) - 1 for r in stage_records),
+        "accepted_steps": sum(r["accepted_steps"] for r in stage_records),
+        "design_seconds": seconds,
+        "grid_peak": stage_records[-1]["grid_peak"] if stage_records else None,
+        "certified_RP_upper": float(cert.upper),
+        "certified_RP_lower": float(cert.lower),
+        "certified_RP_omega": float(cert.omega),
+        "certified_complete": bool(cert.complete),
+        "reduced_order": int(K.nstates),
+        "gamma": None,
+    }
+    return K, meta
+
+
+def make_k_mu_complex(case: "str | ActuatorCase" = "original", *, analyse_result: bool = True):
+    """The complex D-K ``k_mu_complex`` and its provenance (``--regenerate k_mu_complex``)."""
+    K, meta = _make(design_k_mu(case), case, analyse_result)
+    K = control.ss(K.A, K.B, K.C, K.D, inputs=list(K.input_labels), outputs=list(K.output_labels),
+                   states=list(K.state_labels), name="k_mu_complex")
+    meta["command"] = f"python -m shuttle.controllers --regenerate k_mu_complex --case {get_case(case).name}"
+    return K, meta
+
+
+def make_k_mu_mixed(case: "str | ActuatorCase" = "original", *, analyse_result: bool = True):
+    """Design the mixed ``k_mu`` (``--regenerate k_mu``; needs the stored ``k_mu_complex``)."""
+    K, meta = design_k_mu_mixed(case)
+    if analyse_result:
+        t = time.perf_counter()
+        meta["analysis"] = summary(analyse(K, case, lower=True, verbose=True))
+        meta["analysis"]["seconds"] = time.perf_counter() - t
+    return K, meta

@@ -115,3 +115,90 @@ def test_dgk_iteration_runs_and_keeps_the_best_iterate():
     mu = mu_upper(frequency_response(cl, res.omega), blk).value
     assert float(np.max(mu)) == pytest.approx(res.mu_peak, rel=1e-6)
     assert res.omega.min() < omega.min() and res.omega.max() > omega.max()
+
+
+# ------------------------------------------------------------------ direct descent (mubounds.synthesis.direct)
+
+def test_fixed_scaling_bound_is_the_lmi_bound_at_its_scalings():
+    from mubounds.synthesis import direct as dr
+    s, H = _stack(6)
+    ub = mu_upper(H, BLK)
+    beta = dr.fixed_scaling_bound(H, *dr._stack_scalings(ub, s.p, s.m))
+    np.testing.assert_allclose(beta, ub.value, rtol=1e-7)
+    lp, h = dr._block_scalings(ub, s)
+    lam = dr._JointBound(s)(H, lp, h, 1)[0][:, -1]
+    np.testing.assert_allclose(np.sqrt(lam), ub.value, rtol=1e-7)
+    # any other scalings still bound μ (the surrogate is an upper bound everywhere)
+    rng = np.random.default_rng(0)
+    lp2, h2 = lp + rng.standard_normal(lp.shape), h + rng.standard_normal(h.shape)
+    lp2[:, -1] = 0
+    assert np.all(np.sqrt(dr._JointBound(s)(H, lp2, h2, 1)[0][:, -1]) >= ub.value * (1 - 1e-7))
+
+
+def test_descent_gradients_match_finite_differences():
+    import control
+    import math
+    from mubounds.synthesis import direct as dr
+    s = as_structure([[-1, 0], [1, 1], [2, 2]])
+    rng = np.random.default_rng(3)
+    P = control.rss(4, s.p + 2, s.m + 1)
+    ak, bk = -np.diag([1.0, 3.0]) + 0.3 * rng.standard_normal((2, 2)), rng.standard_normal((2, 2))
+    ck, dk = rng.standard_normal((1, 2)), rng.standard_normal((1, 2))
+    om = np.logspace(-1, 1, 5)
+    loop = dr._Loop(P, 2, 1, om)
+    jb = dr._JointBound(s)
+    M = loop.response(ak, bk, ck, dk)
+    lp, h = dr._block_scalings(mu_upper(M, s), s)
+    lp, h = lp + 0.2 * rng.standard_normal(lp.shape), h + 0.2 * rng.standard_normal(h.shape)
+    lp[:, -1] = 0
+    q = 20.0
+
+    def f(mats, lp, h, grad=False):
+        M, L, R, PB = loop.response(*mats, parts=True)
+        lam, x, v, Mv, pb = jb(M, lp, h, 3)
+        lb = 0.5 * np.log(np.maximum(lam, 1e-300))
+        e = np.exp(q * (lb - lb.max()))
+        val = lb.max() + math.log(e.sum()) / q
+        if not grad:
+            return val
+        c = (e / e.sum()) / lam
+        X = (x * c[:, None, :]) @ v.conj().transpose(0, 2, 1)
+        return loop.gradient(X, L, R, PB, mats[0], mats[1], mats[2], np.ones(om.size)), \
+            jb.scaling_gradient(c, lam, v, Mv, pb, h)
+
+    mats = [ak, bk, ck, dk]
+    gk, (gs, gh) = f(mats, lp, h, grad=True)
+    eps = 1e-6
+    for i in range(4):
+        for idx in np.ndindex(mats[i].shape):
+            mp = [m.copy() for m in mats]
+            mm = [m.copy() for m in mats]
+            mp[i][idx] += eps
+            mm[i][idx] -= eps
+            assert gk[i][idx] == pytest.approx((f(mp, lp, h) - f(mm, lp, h)) / (2 * eps), rel=1e-4, abs=1e-7)
+    for arr, g in ((lp, gs), (h, gh)):
+        for idx in [(0, 0), (2, 1), (4, 0)]:
+            a2, a3 = arr.copy(), arr.copy()
+            a2[idx] += eps
+            a3[idx] -= eps
+            args = (lambda a: (a, h)) if arr is lp else (lambda a: (lp, a))
+            num = (f(mats, *args(a2)) - f(mats, *args(a3))) / (2 * eps)
+            assert g[idx] == pytest.approx(num, rel=1e-4, abs=1e-7)
+
+
+@pytest.mark.parametrize("joint", [False, True])
+def test_mixed_mu_descent_lowers_the_grid_peak(joint):
+    from mubounds.hinf import hinfsyn_bisect
+    from mubounds.synthesis import mixed_mu_descent
+    from tests.test_dkit import distillation_plant
+    blk = [[-1, 0], [-1, 0], [2, 2]]
+    P = distillation_plant()
+    K0 = hinfsyn_bisect(P, 2, 2, gmin=0, gmax=50, tol=0.5).controller
+    omega = np.r_[0.0, np.logspace(-3, 2, 30)]
+    res = mixed_mu_descent(P, blk, 2, 2, K0, omega, iterations=3, inner_iterations=15, joint=joint)
+    assert res.peak < res.initial_peak and any(r.accepted for r in res.records)
+    cl = lower_lft(P, res.controller)
+    assert np.all(np.linalg.eigvals(cl.A).real < 0)
+    mu = mu_upper(frequency_response(cl, omega), blk).value
+    assert float(np.max(mu)) == pytest.approx(res.peak, rel=1e-6)
+    assert res.controller.nstates == K0.nstates

@@ -313,3 +313,16 @@ def test_python_m_shuttle_prints_the_provenance(capsys):
     for path in DATA_DIR.glob("*.npz"):
         assert hashlib.sha256(path.read_bytes()).hexdigest() in text, path.name
     assert "git revision" in text
+
+
+#: SHA-256 of shuttle/data/k_mu_complex.npz: byte for byte the complex D-K controller stored as k_mu until the
+#: mixed design replaced it (certified RP 1.0569 / lower 1.0183 on the original case).
+K_MU_COMPLEX_SHA256 = "c237fe06e8683578790422a2c54efdf922d5b8abbc40a6cf198405caaedb296b"
+
+
+def test_k_mu_complex_is_the_previous_k_mu():
+    import hashlib
+
+    from shuttle.controllers import DATA_DIR
+    assert hashlib.sha256((DATA_DIR / "k_mu_complex.npz").read_bytes()).hexdigest() == K_MU_COMPLEX_SHA256
+    assert load_controller("k_mu_complex").nstates == 22

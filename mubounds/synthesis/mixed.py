@@ -41,7 +41,9 @@ scalings reproduce the pointwise value (peak ratio 1.65 on the shuttle; scaled p
 because the pointwise ``γ_i(ω)`` are non-smooth (sign flips, spikes to |γ| ≈ 50 where the LMI optimum is
 degenerate) and a valid shift must have ``|S_i| ≥ (1 − w²)^{1/2}``, so the shift targets jump; the worst
 points are at the extended grid's edges (1e-5 rad/s). The best iterate is returned, so the result is never
-worse than iterate 0.
+worse than iterate 0. The route that did improve on complex D-K needs no G fits at all:
+:mod:`mubounds.synthesis.direct` (descent of the mixed bound over the controller's entries; shuttle k_mu
+certified RP 1.0569 → 1.0037 from the complex design).
 """
 
 from __future__ import annotations
