@@ -98,3 +98,26 @@ def test_a_sweep_can_carry_its_whole_axis_certificate():
     assert sw.certificate.upper >= sw.peak * (1 - 1e-9)
     with pytest.raises(MuInputError, match="certify"):
         mu_sweep(np.ones((3, 4, 4)), blk, [1.0, 2.0, 3.0], certify=True)
+
+
+def test_the_covering_is_proven_without_the_pencil_on_a_small_system():
+    """Lipschitz steps (resolvent bound on ‖M′‖) re-prove μ ≤ upper on all of [0, ∞] from the certificate's
+    scalings alone; a level below the peak is refuted (no scalings have a margin at the peak)."""
+    from dataclasses import replace
+
+    r = mu_peak(_system("complex", 11), KINDS["complex"])
+    ok, steps, _ = r.verify_rigorous(max_steps=20000)
+    assert ok is True and steps > 1
+    low = replace(r, upper=0.99 * float(np.max(r.intervals[:, 2])) / 1.002)
+    assert low.verify_rigorous(max_steps=20000)[0] is False
+
+
+def test_a_peak_at_high_frequency_is_covered():
+    """A resonance at 2e4 rad/s (beyond where a study's grid usually stops) beside a slow pole, two complex
+    scalars: the certified bound is at least the pointwise bound at the resonance (≈ 1/(2ζ))."""
+    w0, zeta = 2e4, 1e-3
+    res = control.tf([w0 ** 2], [1, 2 * zeta * w0, w0 ** 2])
+    G = control.append(res, control.tf([0.5], [1, 1]))
+    r = mu_peak(G, [[1, 1], [1, 1]])
+    at = mu_upper(response(*r._system, np.array([w0]))[0], [[1, 1], [1, 1]]).value
+    assert r.complete and r.verify() and r.upper >= at * (1 - 1e-9) and r.upper >= 0.99 / (2 * zeta)

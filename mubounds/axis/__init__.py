@@ -24,6 +24,7 @@ from ..results import LowerBound
 from ..structure import BlockStructure, as_structure
 from ..validation import check_positive_float, check_positive_int
 from ._cover import CHECK_POINTS, Interval, _sample, cover, interval_holds, response
+from ._lipschitz import lipschitz_check
 
 __all__ = ["mu_peak", "PeakCertificate", "Interval"]
 
@@ -92,6 +93,18 @@ class PeakCertificate:
             if reach < hi:
                 return False
         return self.lower_point is None or bool(self.lower_point.verify())
+
+    def verify_rigorous(self, max_steps: int = 20000) -> tuple[bool | None, int, float]:
+        """A proof that does not trust the pencil (:mod:`._lipschitz`): Lipschitz steps over the whole range at
+        level ``upper``. Returns ``(True, steps, ω_hi)`` when proven, ``(False, steps, ω)`` where no scalings
+        have a margin, ``(None, steps, ω)`` when ``max_steps`` ran out first (inconclusive: for stiff systems
+        the bound ``‖C‖‖B‖/σ_min(jωI − A)²`` on the derivative makes the steps tiny)."""
+        A, B, C, D = self._system
+        ok, steps, where = lipschitz_check(A, B, C, D, self.scalings, self.upper, *self.omega_range,
+                                           max_steps=max_steps, intervals=self.intervals)
+        if not ok and steps >= max_steps:
+            return None, steps, where
+        return ok, steps, where
 
 
 def _grid(A: np.ndarray, lo: float, hi: float) -> np.ndarray:
