@@ -54,9 +54,7 @@ ANALYSES = {
 #: analyses run for the per-case re-synthesised k_h by default (wcperf costs ~30 s per controller)
 RESYNTH_ANALYSES = ("np", "rs_complex", "rs_real", "rp", "step")
 
-BLK_RS_COMPLEX = [[1, 1]] * 9
-BLK_RS_REAL = [[-1, 0]] * 9
-BLK_RP = [[-1, 0]] * 9 + [[6, 9]]
+from shuttle import BLK_RP, BLK_RS_COMPLEX, BLK_RS_REAL  # noqa: E402,F401  (the model is their one source)
 
 BAND = (1.0, 50.0)          # rad/s: where the actuator cases differ (shared/reference, last section)
 DEFAULT_ALPHAS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.75, 1.0)

@@ -19,13 +19,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+from shuttle import BLK_PERF as NP_BLOCK  # σ̄ of the 9×6 performance channel as μ of one full block
 
 from . import plots
 from .common import (BLK_RP, BLK_RS_COMPLEX, BLK_RS_REAL, Settings, case_dir, closed_loop, controller,
                      controller_order, write_json)
 
 BLOCKS = {"rs_complex": BLK_RS_COMPLEX, "rs_real": BLK_RS_REAL, "rp": BLK_RP}
-NP_BLOCK = BLK_RP[-1:]  # the performance block: σ̄ of the 9×6 channel as μ of one full block
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 #: per-analysis mu_sweep options (see the module docstring); None: the CLI's --grid-steps
 SWEEP_OPTIONS = {"rs_real": {"grid_steps": None},
@@ -35,11 +35,11 @@ SWEEP_OPTIONS = {"rs_real": {"grid_steps": None},
 def analysed_system(kind: str, cl):
     """The part of the 18×15 closed loop that analysis ``kind`` bounds (the 9×9 aero channel for RS, the
     9×6 performance channel for NP)."""
-    from shuttle import select
+    from shuttle import CL_PERF_IN, CL_PERF_OUT, CL_PERT, select
     if kind in ("rs_complex", "rs_real"):
-        return select(cl, slice(0, 9), slice(0, 9), name="clp_RS")
+        return select(cl, CL_PERT, CL_PERT, name="clp_RS")
     if kind == "np":
-        return select(cl, slice(9, 18), slice(9, 15), name="clp_NP")
+        return select(cl, CL_PERF_OUT, CL_PERF_IN, name="clp_NP")
     return cl
 
 
@@ -59,7 +59,8 @@ def certified_peak(sys, blk) -> dict:
 def sigma_perf(cl, w) -> np.ndarray:
     from mubounds import frequency_response
     H = frequency_response(cl, np.atleast_1d(np.asarray(w, float)))
-    return np.linalg.svd(H[:, 9:18, 9:15], compute_uv=False)[:, 0]
+    from shuttle import CL_PERF_IN, CL_PERF_OUT
+    return np.linalg.svd(H[:, CL_PERF_OUT, CL_PERF_IN], compute_uv=False)[:, 0]
 
 
 def compute_np(case: str, name: str, settings: Settings) -> dict:

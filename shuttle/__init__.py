@@ -12,7 +12,8 @@ Cases: :data:`CASES` (``original``, ``no_delay``, ``slow_actuators``) or any :cl
 
 from .actuators import CASES, ORIGINAL, NO_DELAY, SLOW_ACTUATORS, Actuator, ActuatorCase, get_case
 from .aircraft import W_L, W_R, acnom
-from .interconnection import CL_PERF_IN, CL_PERF_OUT, CL_PERT, closed_loop, hinf_plant, olic, olsim, select
+from .interconnection import (BLK_PERF, BLK_RP, BLK_RS_COMPLEX, BLK_RS_REAL, CL_PERF_IN, CL_PERF_OUT, CL_PERT,
+                               closed_loop, hinf_plant, olic, olsim, select)
 
 # The controller functions are imported on first use, so that `python -m shuttle.controllers` does not
 # find its own module already imported by the package (runpy warns about that).
@@ -31,5 +32,6 @@ __all__ = [
     "acnom", "W_L", "W_R",
     "Actuator", "ActuatorCase", "CASES", "ORIGINAL", "NO_DELAY", "SLOW_ACTUATORS", "get_case",
     "olic", "olsim", "closed_loop", "select", "hinf_plant", "CL_PERT", "CL_PERF_OUT", "CL_PERF_IN",
+    "BLK_RS_COMPLEX", "BLK_RS_REAL", "BLK_PERF", "BLK_RP",
     *sorted(_LAZY),
 ]

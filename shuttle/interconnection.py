@@ -56,6 +56,12 @@ CL_PERT = slice(0, 9)          # rows and columns of the 9 real aero uncertainti
 CL_PERF_OUT = slice(9, 18)     # weighted errors (seed: sel(clp, 10:18, ...))
 CL_PERF_IN = slice(9, 15)      # normalised exogenous signals (seed: sel(clp, ..., 10:15))
 
+#: μ-Tools block structures of the closed loop's channels (the single source for every analysis)
+BLK_RS_COMPLEX = [[1, 1]] * 9             # the 9 aero parameters as complex scalars (guide figure 7-38)
+BLK_RS_REAL = [[-1, 0]] * 9               # ... as real scalars (figure 7-39)
+BLK_PERF = [[6, 9]]                        # the performance block: Δ 6×9 for the 9×6 channel CL_PERF_OUT × CL_PERF_IN
+BLK_RP = BLK_RS_REAL + BLK_PERF            # robust performance (figure 7-40)
+
 
 class _Wiring:
     """Tiny ``sysic``: named blocks, external inputs, and linear equations between signals.
