@@ -91,7 +91,9 @@ def summary(data: dict, settings: dict, run: dict) -> dict:
         if wc:
             entry["wcperf"] = {n: {"alpha": r["alpha"], "upper": r["upper"], "lower": r["lower"],
                                    "at": r["at"], "destabilised_from_alpha": r.get("destabilised_from_alpha"),
-                                   "worst_delta": r["worst_delta"]} for n, r in wc.items()}
+                                   "worst_delta": r["worst_delta"],
+                                   **({"gap": r["gap"], "bnb": r.get("bnb", {})} if "gap" in r else {})}
+                               for n, r in wc.items()}
         st = data[c].get("step", {})
         if st:
             entry["step"] = {n: {"delta_source": r["delta_source"], "delta": r["delta"],

@@ -2,8 +2,10 @@
 
 Bounds on ``wc(α) = sup_{|δ_i| ≤ α} ‖F_u(M, diag δ)‖_∞`` for α in ``--alphas`` on the grid
 ``0 ∪ logspace(-2, 2, --wcperf-points)`` (:func:`mubounds.wcperf.worst_case_performance`); ``inf`` where a
-real perturbation of that size destabilises the loop. The worst-case δ of size ``α_max`` feeds the time
-responses (:mod:`experiments.time_response`).
+real perturbation of that size destabilises the loop. Every α > 0 is tightened by branch and bound on the
+real parameters (:data:`BNB`: requested gap, leaf problems and seconds per α); each result stores the
+achieved ``gap`` per α and, per α branched on, ``bnb`` (status, nodes, seconds, verified). The worst-case δ
+(``|δ_i| ≤ α_max``) feeds the time responses (:mod:`experiments.time_response`).
 
 ``python -m experiments.performance_degradation --out DIR --cases ...`` writes ``DIR/<case>/wcperf.json``
 and ``DIR/<case>/wcperf.png``.
@@ -21,6 +23,8 @@ from . import plots
 from .common import Settings, analysis_main, case_dir, closed_loop, controller, controller_order, write_json
 
 KEY = "wcperf"
+#: branch and bound of every α > 0 (mubounds.wcperf.worst_case_performance's tighten options)
+BNB = {"rtol": 0.02, "max_nodes": 400, "time_limit": 10.0}
 
 
 def at_alpha(res: dict, alpha: float) -> dict:
@@ -30,7 +34,11 @@ def at_alpha(res: dict, alpha: float) -> dict:
         return {"alpha": alpha, "upper": math.nan, "lower": math.nan}
     j = int(np.argmin(np.abs(al - alpha)))
     from .common import num
-    return {"alpha": float(al[j]), "upper": num(res["upper"][j]), "lower": num(res["lower"][j])}
+    gap = res.get("gap")
+    out = {"alpha": float(al[j]), "upper": num(res["upper"][j]), "lower": num(res["lower"][j])}
+    if gap is not None:
+        out["gap"] = num(gap[j])
+    return out
 
 
 def compute(case, name, settings: Settings) -> dict:
@@ -39,7 +47,8 @@ def compute(case, name, settings: Settings) -> dict:
     t0 = time.perf_counter()
     cl = closed_loop(case, name)
     w = settings.wcperf_omega()
-    wc = worst_case_performance(cl, 9, w, list(settings.alphas))
+    alphas = list(settings.alphas)
+    wc = worst_case_performance(cl, 9, w, alphas, tighten=[a for a in alphas if a > 0], **BNB)
     lower = np.asarray(wc.lower, float)
     upper = np.asarray(wc.upper, float)
     destab = [float(a) for a, lo in zip(wc.alpha, lower) if not np.isfinite(lo)]
@@ -49,11 +58,14 @@ def compute(case, name, settings: Settings) -> dict:
            "worst_delta_stable": bool(wc.worst_delta_stable),
            "destabilised_from_alpha": destab[0] if destab else None,
            "no_certificate_from_alpha": unproven[0] if unproven else None,
-           "omega_grid": w, "controller_info": controller(name, case)[1]}
+           "omega_grid": w, "controller_info": controller(name, case)[1], "gap": wc.gap,
+           "bnb_options": dict(BNB), "certificates_verified": bool(wc.verify()),
+           "bnb": {f"{a:g}": {"status": r.status.name, "nodes": r.nodes, "seconds": r.elapsed, "gap": r.gap,
+                              "lower": r.lower, "upper": r.upper} for a, r in wc.tightened.items()}}
     out["at"] = {f"{a:g}": at_alpha(out, a) for a in (0.5, 1.0)}
     a1 = out["at"]["1"]
     out["line"] = (f"wc(0.5) ≤ {out['at']['0.5']['upper']:.4g}, wc({a1['alpha']:g}) in "
-                   f"[{a1['lower']:.4g}, {a1['upper']:.4g}]")
+                   f"[{a1['lower']:.4g}, {a1['upper']:.4g}] (gap {100 * a1['gap']:.2g}%)")
     out["seconds"] = time.perf_counter() - t0
     return out
 

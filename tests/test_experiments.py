@@ -77,6 +77,15 @@ def test_summary_shape(study):
                 assert v["certified_upper"] >= v["upper"] * (1 - 1e-6), (case, n, a, v)
             assert per["np"]["lower"] == per["np"]["upper"]  # by construction: one σ̄ value stored twice
     assert check_summary(s) == []
+    for case in CASES:  # wcperf: the achieved gap per α, and the branch and bound of every α > 0
+        for n, wc in s["cases"][case]["wcperf"].items():
+            assert len(wc["gap"]) == len(wc["alpha"]) and set(wc["at"]["1"]) >= {"upper", "lower", "gap"}
+            for a, lo, up, gap in zip(wc["alpha"], wc["lower"], wc["upper"], wc["gap"]):
+                if isinstance(lo, float) and isinstance(up, float):   # finite bounds ("inf" when destabilised)
+                    assert lo <= up * (1 + 1e-12) and gap == pytest.approx(up / lo - 1, abs=1e-12), (case, n, a)
+            assert set(wc["bnb"]) <= {f"{a:g}" for a in wc["alpha"] if a > 0}
+            for b in wc["bnb"].values():
+                assert b["status"] in {"CONVERGED", "ROOT", "NODE_LIMIT", "TIME_LIMIT", "UNBOUNDED"}
     # The original-case re-synthesis reproduces the stored k_h's numbers, to the precision an H∞ design near
     # the optimal γ has across environments: rounding-level perturbations of the plant move the bounds by
     # ≤ 6.1e-6 (the study's own probe, summary["reproducibility"]["rounding"]), another LAPACK build moved them
