@@ -11,7 +11,9 @@ skipped with a message) and k_h re-synthesised per case (``k_h_resynth``: NP, RS
 
 * ``DIR/<case>/<analysis>.json`` and figures (the per-analysis modules' outputs),
 * ``DIR/summary.json``: ``{"cases": {case: {"controllers": {name: {analysis: {"upper", "lower", "omega",
-  "certified_upper", "certified_complete"}}}}}}`` (``certified_upper``: valid for every ω in [0, ∞])
+  "certified_upper", "certified_complete"}}}}}}`` (``certified_upper``: valid for every ω in [0, ∞]; for
+  ``rs_real`` and ``rp`` also ``bnb_upper``, ``bnb_lower``, ``gap`` (achieved by branch and bound),
+  ``gap_before``, ``bnb_status``, ``bnb_verified``)
   for analyses ``np``, ``rs_complex``, ``rs_real``, ``rp`` (plus per-case ``wcperf``, ``step``, ``gamma``
   entries and run information), ``provenance`` (:mod:`shuttle.provenance`: versions, git revision, controller
   file hashes) and ``reproducibility`` (:mod:`experiments.reproducibility`: which digits survive another
@@ -86,6 +88,11 @@ def summary(data: dict, settings: dict, run: dict) -> dict:
                 if "certified" in r:  # valid for every ω in [0, ∞] (mubounds.mu_peak)
                     ctrls[n][a]["certified_upper"] = finite(num(r["certified"]["upper"]))
                     ctrls[n][a]["certified_complete"] = bool(r["certified"]["complete"])
+                if "bnb" in r:  # branch and bound at the peak (experiments.mu_analysis.bnb_peak)
+                    b = r["bnb"]
+                    ctrls[n][a].update(bnb_upper=finite(num(b["upper"])), bnb_lower=finite(num(b["lower"]), 0.0),
+                                       gap=finite(num(b["gap"])), gap_before=finite(num(b["gap_before"])),
+                                       bnb_status=b["status"], bnb_verified=bool(b["verified"]))
         entry = {"controllers": {n: ctrls[n] for n in controller_order(ctrls)}}
         wc = data[c].get("wcperf", {})
         if wc:

@@ -128,6 +128,8 @@ def compute_mu(kind: str, case: str, name: str, settings: Settings) -> dict:
         d = np.real(np.diag(np.asarray(witness))[:9])
         out["worst_delta_real"] = d  # the destabilising real δ's (size 1/lower)
     out["certified"] = certified_peak(sys, blk)
+    if kind in BNB_ANALYSES:
+        out["bnb"] = bnb_peak(sys, blk, sw, out, {**BNB_OPTIONS, **BNB_BUDGET.get(kind, {})})
     t = time.perf_counter()
     out["certificates_verified"] = bool(sw.verify())
     out["verify_seconds"] = time.perf_counter() - t
@@ -136,6 +138,43 @@ def compute_mu(kind: str, case: str, name: str, settings: Settings) -> dict:
     out["curve"] = {"omega": sw.omega, "upper": sw.upper, "lower": sw.lower}
     out["seconds"] = time.perf_counter() - t0
     return out
+
+
+# --------------------------------------------------------------------------------------------------
+# branch and bound at the peak (issue 17): a step of its own, after the sweep and the certificate
+
+#: the analyses whose peak is tightened by branch and bound on the real parameters
+BNB_ANALYSES = ("rs_real", "rp")
+#: requested gap; per grid point: leaf problems and seconds; per analysis: seconds (points not reached keep
+#: their sweep bound, and the gap achieved is what is reported)
+BNB_OPTIONS = {"rtol": 0.01, "max_nodes": 300, "time_limit": 4.0, "time_budget": 15.0}
+#: per-analysis overrides: the real RS peaks are flat over many grid points (each needs its own proof)
+BNB_BUDGET = {"rs_real": {"time_budget": 30.0}}
+
+
+def bnb_peak(sys, blk, sw, out: dict, options: dict = BNB_OPTIONS) -> dict:
+    """:func:`mubounds.bnb.bnb_at_peak` on the sweep ``sw`` (and on ω = 0 when the DC bound is above the goal)
+    when the peak's gap ``upper/lower − 1`` exceeds ``rtol``: the tightened bounds, the gap before and after,
+    the frequencies branched on (each with its status, nodes and seconds) and whether every branch-and-bound
+    certificate re-checks. ``upper`` is the largest certified bound over the grid, the refined peak and
+    ω = 0, ``lower`` a checked Δ's."""
+    from mubounds.bnb import bnb_at_peak
+
+    up, lo = float(out["upper"]), float(out["lower"])
+    before = up / lo - 1 if lo > 0 else math.inf
+    res = {"upper": up, "lower": lo, "gap_before": before, "gap": before, "status": "not needed",
+           "points": [], "seconds": 0.0, "verified": True, "options": dict(options)}
+    if before <= options["rtol"]:
+        return res
+    pk = bnb_at_peak(sys, blk, sw, extra={0.0: float(out["dc_upper"])},
+                     known_lower=(float(out["dc_lower"]), 0.0), **options)
+    after = pk.gap
+    res.update(upper=pk.upper, lower=pk.lower, omega=pk.upper_omega, lower_omega=pk.lower_omega, gap=after,
+               status="converged" if after <= options["rtol"] else "budget reached",
+               points=[{"omega": w, "upper": r.upper, "lower": r.lower, "status": r.status.name, "nodes": r.nodes,
+                        "seconds": r.elapsed} for w, r in sorted(pk.points.items())],
+               seconds=pk.elapsed, verified=bool(pk.verify()))
+    return res
 
 
 def _plot_bands(ax, bands: np.ndarray, w: np.ndarray, col, first: bool) -> None:

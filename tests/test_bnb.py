@@ -161,3 +161,22 @@ def test_bnb_at_a_sweeps_peak_tightens_it():
     assert sw.peak_lower <= pk.lower <= pk.upper <= sw.peak * (1 + 1e-12)
     assert pk.gap <= sw.peak / sw.peak_lower - 1 + 1e-12
     assert pk.gap <= 0.01 < sw.peak / sw.peak_lower - 1     # 16.7% before
+
+
+def test_bnb_at_peak_takes_extra_points_known_lower_bounds_and_a_budget():
+    import control
+    from mubounds import frequency_response, mu_sweep
+    from mubounds.bnb import bnb_at_peak
+    rng = np.random.default_rng(4)
+    A = np.array([[-0.3, 2.0, 0.0], [-2.0, -0.3, 0.5], [0.0, -0.5, -1.0]])
+    G = control.ss(A, rng.standard_normal((3, 2)), rng.standard_normal((2, 3)), 0.2 * rng.standard_normal((2, 2)))
+    blk = [[-1, 0]] * 2
+    sw = mu_sweep(G, blk, np.logspace(-1, 1, 30), executor="serial")
+    H0 = frequency_response(G, [0.0])[0]
+    dc_up, dc_lo = mu_upper(H0, blk).value, mu_lower(H0, blk).value
+    pk = bnb_at_peak(G, blk, sw, rtol=0.01, max_nodes=300, extra={0.0: dc_up}, known_lower=(dc_lo, 0.0))
+    assert pk.verify() and pk.lower >= max(dc_lo, sw.peak_lower)
+    assert pk.upper >= min(dc_up, pk.points[0.0].upper if 0.0 in pk.points else dc_up) * (1 - 1e-12)
+    # no time: nothing branched, the sweep's (and the extra point's) bounds come back unchanged
+    none = bnb_at_peak(G, blk, sw, rtol=0.01, time_budget=0.0, extra={0.0: dc_up})
+    assert not none.points and none.upper == max(sw.peak, dc_up, float(np.max(sw.upper)))

@@ -67,7 +67,14 @@ def test_summary_shape(study):
         for n, per in ctrls.items():
             assert set(per) == set(ANALYSES), (case, n)
             for a, v in per.items():
-                assert set(v) == {"upper", "lower", "omega", "certified_upper", "certified_complete"}
+                bnb = {"bnb_upper", "bnb_lower", "gap", "gap_before", "bnb_status", "bnb_verified"}
+                assert set(v) == {"upper", "lower", "omega", "certified_upper", "certified_complete"} | (
+                    bnb if a in ("rs_real", "rp") else set()), (case, n, a)
+                if a in ("rs_real", "rp"):  # branch and bound never loosens the peak's bounds
+                    assert v["bnb_verified"] and v["bnb_status"] in {"not needed", "converged", "budget reached"}
+                    assert v["lower"] <= v["bnb_lower"] * (1 + 1e-12) <= v["bnb_upper"] * (1 + 1e-9)
+                    assert v["bnb_upper"] <= v["upper"] * (1 + 1e-12) and v["gap"] <= v["gap_before"] + 1e-12
+                    assert v["gap"] == pytest.approx(v["bnb_upper"] / v["bnb_lower"] - 1, abs=1e-9)
                 assert all(isinstance(v[k], float) and math.isfinite(v[k]) for k in ("upper", "lower", "omega",
                                                                                      "certified_upper")), (case, n, a, v)
                 assert v["lower"] <= v["upper"] * (1 + 1e-6) + 1e-12, (case, n, a, v)

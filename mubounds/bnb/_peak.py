@@ -39,19 +39,28 @@ class PeakBnb:
         return all(bool(r.verify()) for r in self.points.values())
 
 
-def bnb_at_peak(sys, blk, sweep, *, rtol: float = 0.01, max_points: int | None = None, **options) -> PeakBnb:
+def bnb_at_peak(sys, blk, sweep, *, rtol: float = 0.01, max_points: int | None = None,
+                extra: dict | None = None, known_lower=None, time_budget: float | None = None, **options) -> PeakBnb:
     """Tighten a :class:`~mubounds.sweep.SweepResult`'s peak by branch and bound (``options`` go to
-    :func:`mu_bnb`, e.g. ``max_nodes``, ``time_limit`` per point)."""
+    :func:`mu_bnb`, e.g. ``max_nodes``, ``time_limit`` per point). ``extra``: more frequencies with a
+    certified upper bound each, ``{ω: upper}`` (e.g. ``{0.0: μ bound of the DC matrix}``), treated like grid
+    points; ``known_lower``: a checked lower bound found elsewhere, ``(value, ω)``; ``time_budget``: seconds for
+    the whole call (no new point is started after it; each point keeps its own ``time_limit``)."""
     t0 = time.perf_counter()
     s = as_structure(blk)
     lower, lower_w = float(sweep.peak_lower), float(sweep.peak_lower_omega)
-    omegas = np.r_[np.asarray(sweep.omega, float), float(sweep.peak_omega)]
-    uppers = np.r_[np.asarray(sweep.upper, float), float(sweep.peak)]
+    if known_lower is not None and float(known_lower[0]) > lower:
+        lower, lower_w = float(known_lower[0]), float(known_lower[1])
+    extra = dict(extra or {})
+    omegas = np.r_[np.asarray(sweep.omega, float), float(sweep.peak_omega), list(extra)]
+    uppers = np.r_[np.asarray(sweep.upper, float), float(sweep.peak), list(extra.values())]
     order = np.argsort(-uppers, kind="stable")
     done: dict = {}
     for j in order:
         goal = lower * (1 + 0.95 * rtol)
         if uppers[j] <= goal or (max_points is not None and len(done) >= max_points):
+            break
+        if time_budget is not None and time.perf_counter() - t0 > time_budget:
             break
         w = float(omegas[j])
         if w in done:
@@ -62,6 +71,9 @@ def bnb_at_peak(sys, blk, sweep, *, rtol: float = 0.01, max_points: int | None =
         if r.lower > lower:
             lower, lower_w = r.lower, w
         log.info("bnb_at_peak: ω = %.4g: %.5g ≤ μ ≤ %.5g (%s)", w, r.lower, r.upper, r.status.name)
+    # a frequency met twice keeps its tightest bound
+    for w, r in done.items():
+        uppers[omegas == w] = np.minimum(uppers[omegas == w], r.upper)
     k = int(np.argmax(uppers))
     upper = float(uppers[k])
     gap = upper / lower - 1 if lower > 0 else np.inf

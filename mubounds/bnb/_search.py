@@ -78,7 +78,8 @@ def mu_bnb(M, blk, *, rtol: float = 0.01, max_nodes: int = 2000, time_limit: flo
     of this ``M`` to start from; ``upper``: a known :class:`~mubounds.results.UpperBound` of it (else
     :func:`mu_upper` is called); ``node_lower``: search each unresolved leaf for a destabilising Δ too;
     ``goal``: enough to prove ``μ ≤ goal`` (e.g. ``(1 + rtol)`` times a lower bound found at another
-    frequency): the target is then ``max(goal, lower·(1 + 0.95·rtol))``. ``batch``: leaves solved per
+    frequency): the target is then ``max(goal, lower·(1 + 0.95·rtol))``, and the root's own lower-bound
+    search is the cheap one of the leaves. ``batch``: leaves solved per
     stacked LMI call; ``seed``: the random stream of the lower-bound searches.
     """
     t0 = time.perf_counter()
@@ -96,7 +97,8 @@ def mu_bnb(M, blk, *, rtol: float = 0.01, max_nodes: int = 2000, time_limit: flo
     root = mu_upper(M, s) if upper is None else upper
     if not hasattr(root, "scalings") or not hasattr(root, "verify"):
         raise MuTypeError(f"upper must be an UpperBound (e.g. from mu_upper), got {type(upper).__name__}")
-    best = mu_lower(M, s, seed=seed, target=root.value)
+    # with a goal only the proof matters (the lower bound that sets it was found elsewhere): a cheap search
+    best = mu_lower(M, s, seed=seed, target=root.value, **(_NODE_LOWER if goal > 0 else {}))
     if lo_given is not None and lo_given.value > best.value:
         best = lo_given
 
