@@ -32,14 +32,15 @@ def test_a_lightly_damped_resonance_is_never_missed(zeta):
 @pytest.mark.parametrize("kind", list(KINDS))
 @pytest.mark.parametrize("seed", [1, 2])
 def test_no_grid_point_exceeds_the_certified_bound(kind, seed):
-    """A dense grid (3000 log points over nine decades, ω = 0 and ω = ∞): every pointwise LMI bound and
+    """A dense grid (800 log points over nine decades, ω = 0 and ω = ∞; 20 000 in benchmarks/axis_certificates.py):
+    every pointwise LMI bound and
     every lower bound stays below ``upper``; the intervals cover [0, ∞]."""
     sys, blk = _system(kind, seed), KINDS[kind]
     r = mu_peak(sys, blk)
     assert r.complete and r.verify()
     assert r.intervals[0, 0] == 0.0 and r.intervals[:, 1].max() == np.inf
     A, B, C, D = r._system
-    w = np.r_[0.0, np.logspace(-4, 5, 3000), np.inf]
+    w = np.r_[0.0, np.logspace(-4, 5, 800), np.inf]
     ups = mu_upper(response(A, B, C, D, w), blk)
     assert np.all(ups.value <= r.upper * (1 + 1e-9))
     assert r.lower <= r.upper
