@@ -37,7 +37,7 @@ CASE_NAMES = ("original", "no_delay", "slow_actuators")
 CASE_LABELS = {"original": "the guide's model (delay, nominal actuators)",
                "no_delay": "both delays removed (assignment 3.1)",
                "slow_actuators": "ζ and ω of both actuators at 90%, delays kept (assignment 3.2)"}
-CONTROLLERS = ("k_h", "k_x", "k_mu")
+CONTROLLERS = ("k_h", "k_x", "k_mu_complex", "k_mu")
 RESYNTH = "k_h_resynth"
 ALL_CONTROLLERS = CONTROLLERS + (RESYNTH,)
 MU_ANALYSES = ("np", "rs_complex", "rs_real", "rp")
@@ -128,7 +128,7 @@ def add_common_arguments(p: argparse.ArgumentParser, *, points_default: int = 10
     p.add_argument("--cases", type=parse_names(CASE_NAMES), default=CASE_NAMES,
                    help="comma-separated actuator cases (default: all three)")
     p.add_argument("--controllers", type=parse_names(CONTROLLERS), default=CONTROLLERS,
-                   help="comma-separated stored controllers (default: k_h,k_x,k_mu; missing ones are skipped)")
+                   help="comma-separated stored controllers (default: k_h,k_x,k_mu_complex,k_mu; missing ones are skipped)")
     p.add_argument("--no-resynth", action="store_true", help="do not re-synthesise k_h per case (k_h_resynth)")
     p.add_argument("--no-refine", action="store_true", help="no peak refinement between grid points")
     p.add_argument("--no-lower", action="store_true", help="skip the μ lower bounds")

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from .common import BAND  # noqa: E402
 
-COLORS = {"k_h": "C0", "k_x": "C1", "k_mu": "C2", "k_h_resynth": "C3"}
+COLORS = {"k_h": "C0", "k_x": "C1", "k_mu": "C2", "k_h_resynth": "C3", "k_mu_complex": "C4"}
 CASE_STYLES = {"original": dict(color="k", ls="-"), "no_delay": dict(color="C0", ls="--"),
                "slow_actuators": dict(color="C3", ls="-.")}
 TITLES = {"np": "Nominal performance (σ̄ of the 9×6 performance channel)",

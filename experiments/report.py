@@ -430,7 +430,8 @@ def _guide_section(doc: Doc, data):
     doc.table("The guide's published values (original case) and ours. Ours: certified upper / lower bound at the "
               "peak frequency (rad/s).", ["quantity", "guide", "this study"], rows,
               note="The guide's k_x and k_mu were never published as numbers; ours are this project's own designs "
-                   "(k_h by the guide's recipe; k_mu by complex D-K iteration; k_x by D-K for a reduced uncertainty "
+                   "(k_h by the guide's recipe; k_mu_complex by complex D-K iteration, k_mu by mixed μ-synthesis from it; "
+                   "k_x by D-K for a reduced uncertainty "
                    "level), so only the qualitative picture is expected to agree.")
     txt = []
     r = g("rs_real", "k_h")
@@ -505,7 +506,8 @@ def build(data, cmp, figs, run_info, out, *, provenance=None, reproducibility=No
                 break
         desc = {"k_h": "H∞ design on the original olic without the uncertainty channels (guide's recipe)",
                 "k_x": "tradeoff: complex D-K iteration for a reduced aero-uncertainty level",
-                "k_mu": "complex D-K iteration (μ-synthesis)",
+                "k_mu": "mixed μ-synthesis: descent of the peak mixed-μ (real aero) bound from k_mu_complex",
+                "k_mu_complex": "complex D-K iteration (μ-synthesis, aero parameters treated as complex)",
                 RESYNTH: "k_h's H∞ design repeated on each case's plant"}.get(n, "")
         saved_any = saved_any or "saved" in info
         crow.append([n, desc, str(info.get("order", "–")), f4(info.get("gamma")) if "gamma" in info else "–",
@@ -513,7 +515,7 @@ def build(data, cmp, figs, run_info, out, *, provenance=None, reproducibility=No
     chead = ["controller", "design", "order", "γ", "stored file saved"]
     if not saved_any:
         chead, crow = chead[:-1], [r[:-1] for r in crow]
-    doc.table("Controllers (ours, not the guide's files). k_h, k_x and k_mu are designed on the original case and "
+    doc.table("Controllers (ours, not the guide's files). k_h, k_x, k_mu_complex and k_mu are designed on the original case and "
               "analysed unchanged on every case; k_h_resynth is re-designed per case.",
               chead, crow,
               note=("Not available in this run (not designed yet): " + ", ".join(missing) + ".") if missing else "")
