@@ -27,6 +27,7 @@ def test_a_lightly_damped_resonance_is_never_missed(zeta):
     assert r.complete and r.verify()
     assert exact <= r.upper <= exact * (1 + 4e-3)
     assert r.lower >= 0.98 * r.upper
+    assert abs(r.peak_omega - w0) <= 2 * zeta * w0 + 1e-2 * w0  # the level is set at the resonance
 
 
 @pytest.mark.parametrize("kind", list(KINDS))

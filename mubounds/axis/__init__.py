@@ -59,17 +59,12 @@ class PeakCertificate:
     lower_point: LowerBound | None = field(default=None, repr=False)
     _system: tuple = field(default=(), repr=False)
     structure: BlockStructure | None = field(default=None, repr=False)
+    centres: tuple = field(default=(), repr=False)  # where each interval's scalings were computed
 
     @property
     def peak_omega(self) -> float:
         """Centre of the interval with the highest level (where the certified bound is set)."""
-        k = int(np.argmax(self.intervals[:, 2]))
-        return float(self.intervals[k, 0] if self.intervals[k, 0] == self.intervals[k, 1] else
-                     self._centres[k])
-
-    @property
-    def _centres(self):
-        return [c for c in self.__dict__.get("_centre_list", ())]
+        return float(self.centres[int(np.argmax(self.intervals[:, 2]))])
 
     def verify(self, points: int = 2 * CHECK_POINTS) -> bool:
         """Re-check every interval's certificate at its ends and at ``points`` interior points placed
@@ -194,8 +189,6 @@ def mu_peak(sys, blk, omega_range=(0.0, np.inf), *, eps: float = 2e-3, max_inter
         k = int(np.argmax(lows.value))
         low_pt, w_low = lows[k], float(ws[k])
         delta = low_pt.delta
-    out = PeakCertificate(upper, 0.0 if low_pt is None else float(low_pt.value), w_low, delta, iv, scs, complete,
-                          status, (lo, hi), tuple(left), len(centres), time.perf_counter() - t0,
-                          low_pt, (A, B, C, D), s)
-    object.__setattr__(out, "_centre_list", [intervals[k].centre for k in order])
-    return out
+    return PeakCertificate(upper, 0.0 if low_pt is None else float(low_pt.value), w_low, delta, iv, scs, complete,
+                           status, (lo, hi), tuple(left), len(centres), time.perf_counter() - t0,
+                           low_pt, (A, B, C, D), s, tuple(intervals[k].centre for k in order))

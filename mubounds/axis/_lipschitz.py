@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._cover import response
 from ._kyp import whitened_q
 
 __all__ = ["lipschitz_check"]
@@ -69,7 +68,6 @@ def lipschitz_check(A, B, C, D, scalings, level: float, lo: float, hi: float, ma
     w, steps = lo, 0
     while w < end and steps < max_steps:
         steps += 1
-        M = response(A, B, C, D, np.array([w]))[0]
         s0 = float(np.linalg.svd(1j * w * np.eye(A.shape[0]) - A, compute_uv=False)[-1]) if A.size else np.inf
         h = 0.0
         near = range(len(data))
