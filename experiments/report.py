@@ -64,6 +64,10 @@ def fp(p, digits: int = 2) -> str:
 
 
 def bounds(r) -> str:
+    """Peak ``upper / lower (ω)``; after branch and bound its tightened bounds and the gap achieved."""
+    b = r.get("bnb") or {}
+    if b.get("status", "not needed") != "not needed" and b.get("verified"):
+        return f"{f4(b['upper'])} / {f4(b['lower'])} ({fw(b.get('omega', r['omega']))}; gap {fp(100 * num(b['gap']), 1)})"
     return f"{f4(r['upper'])} / {f4(r['lower'])} ({fw(r['omega'])})"
 
 
@@ -102,7 +106,8 @@ def case_table(doc: Doc, data, c, names):
     doc.table(f"Case {c}, {CASE_LABELS.get(c, c)}: peaks with upper / lower bounds and the peak frequency "
               "(rad/s); worst-case performance at α = ½ and 1; step response overshoot and 2% settling time.",
               HEADER, [case_row(data, c, n) for n in names if any(_get(data, c, a, n) for a in MU_ANALYSES)],
-              note="UB/LB: certified upper bound / lower bound with a destabilising witness. ∞: a real perturbation "
+              note="UB/LB: certified upper bound / lower bound with a destabilising witness; gap: achieved by branch "
+                   "and bound on the real parameters (where the sweep's gap exceeded 1%). ∞: a real perturbation "
                    "of that size destabilises the loop. –: not computed (or no settling within the run).")
 
 
