@@ -657,6 +657,21 @@ def _evaluate(plant, K, s, omega, mu_method, mu_options):
         float(omega[k]), True
 
 
+def check_synthesis_inputs(plant, s: BlockStructure, nmeas: int, ncon: int, omega, iterations, hinf_omega):
+    """The checks every μ-synthesis entry point makes: the plant's error × disturbance channels fit ``s``,
+    ``omega`` holds ≥ 3 positive frequencies, ``iterations`` is a non-negative integer; returns ``(omega,
+    hinf_omega)`` as arrays (``hinf_omega`` defaults to :func:`~mubounds.hinf.default_omega` (400))."""
+    nz, nw = plant.noutputs - nmeas, plant.ninputs - ncon
+    if (nz, nw) != (s.p, s.m):
+        raise MuInputError(f"plant has {nz} errors × {nw} disturbances but blk needs {s.p} × {s.m}")
+    omega = np.asarray(omega, float).ravel()
+    if omega.size < 3 or np.any(omega <= 0):
+        raise MuInputError("omega must hold at least 3 positive frequencies")
+    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 0:
+        raise MuInputError(f"iterations must be a non-negative integer, got {iterations!r}")
+    return omega, default_omega(400) if hinf_omega is None else np.asarray(hinf_omega, float)
+
+
 def dk_iteration(plant: control.StateSpace, blk, nmeas: int, ncon: int, omega, *, iterations: int = 4,
                  fit_orders=(0, 1, 2, 3, 4), gamma_tol: float = 0.004, gamma_margin: float = 0.01,
                  order_tol: float = 0.02, weight_power: float = 2.0, fit_starts: int = 3,
@@ -691,15 +706,8 @@ def dk_iteration(plant: control.StateSpace, blk, nmeas: int, ncon: int, omega, *
     if not isinstance(plant, control.StateSpace):
         raise MuInputError(f"plant must be a control.StateSpace, got {type(plant).__name__}")
     s = _dk_structure(blk)
+    omega, hinf_omega = check_synthesis_inputs(plant, s, nmeas, ncon, omega, iterations, hinf_omega)
     nz, nw = plant.noutputs - nmeas, plant.ninputs - ncon
-    if (nz, nw) != (s.p, s.m):
-        raise MuInputError(f"plant has {nz} errors × {nw} disturbances but blk needs {s.p} × {s.m}")
-    omega = np.asarray(omega, float).ravel()
-    if omega.size < 3 or np.any(omega <= 0):
-        raise MuInputError("omega must hold at least 3 positive frequencies")
-    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 0:
-        raise MuInputError(f"iterations must be a non-negative integer, got {iterations!r}")
-    hinf_omega = default_omega(400) if hinf_omega is None else np.asarray(hinf_omega, float)
     mu_options = dict(mu_options or {})
     log = (lambda m: _say(verbose, m))
 

@@ -56,9 +56,10 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from ..dkit import MagnitudeFit, _cascade, _diag_system, _evaluate, _k_step, fit_magnitude
+from ..dkit import (MagnitudeFit, _cascade, _diag_system, _evaluate, _k_step, check_synthesis_inputs,
+                    fit_magnitude)
 from ..errors import MuInputError
-from ..hinf import default_omega, frequency_response
+from ..hinf import frequency_response
 from ..structure import BlockStructure, as_structure
 
 __all__ = ["ShiftFit", "fit_shift", "mixed_structure", "mixed_scalings", "mixed_scaled_plant", "DGKRecord", "DGKResult",
@@ -540,15 +541,8 @@ def dgk_iteration(plant: control.StateSpace, blk, nmeas: int, ncon: int, omega, 
     if not isinstance(plant, control.StateSpace):
         raise MuInputError(f"plant must be a control.StateSpace, got {type(plant).__name__}")
     s = mixed_structure(blk)
+    omega, hinf_omega = check_synthesis_inputs(plant, s, nmeas, ncon, omega, iterations, hinf_omega)
     nz, nw = plant.noutputs - nmeas, plant.ninputs - ncon
-    if (nz, nw) != (s.p, s.m):
-        raise MuInputError(f"plant has {nz} errors × {nw} disturbances but blk needs {s.p} × {s.m}")
-    omega = np.asarray(omega, float).ravel()
-    if omega.size < 3 or np.any(omega <= 0):
-        raise MuInputError("omega must hold at least 3 positive frequencies")
-    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 0:
-        raise MuInputError(f"iterations must be a non-negative integer, got {iterations!r}")
-    hinf_omega = default_omega(400) if hinf_omega is None else np.asarray(hinf_omega, float)
     omega = _extended_grid(omega, hinf_omega)
     mu_options = dict(mu_options or {})
     records, controllers = [], []
