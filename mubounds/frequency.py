@@ -39,17 +39,26 @@ def frequency_response(sys, omega) -> np.ndarray:
     Solved directly on the given realisation (batched over ω): an orthogonal reduction first would mix
     the sparse, badly scaled state-space data of an interconnection and lose the small entries.
     """
-    w = check_frequencies(omega)
-    A, B, C, D = state_space_data(sys)
+    return response_of(*state_space_data(sys), check_frequencies(omega))
+
+
+def response_of(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``C (jωI − A)⁻¹ B + D`` (nw, p, m) from state-space arrays at finite frequencies ``w`` (ω = inf: ``D``)."""
+    w = np.asarray(w, float)
+    out = np.empty((w.size, C.shape[0], B.shape[1]), complex)
+    fin = np.isfinite(w)
+    out[~fin] = D
     n = A.shape[0]
-    if n == 0:
-        return np.broadcast_to(D.astype(complex), (w.size, *D.shape)).copy()
-    lhs = 1j * w[:, None, None] * np.eye(n)[None] - A[None]
+    if n == 0 or not np.any(fin):
+        out[fin] = D
+        return out
+    lhs = 1j * w[fin][:, None, None] * np.eye(n)[None] - A[None]
     try:
-        X = np.linalg.solve(lhs, np.broadcast_to(B.astype(complex), (w.size, n, B.shape[1])))
+        X = np.linalg.solve(lhs, np.broadcast_to(B.astype(complex), (int(fin.sum()), n, B.shape[1])))
     except np.linalg.LinAlgError:
         raise MuInputError("the system has a pole on the imaginary axis at one of the frequencies") from None
-    return C[None] @ X + D[None]
+    out[fin] = C[None] @ X + D[None]
+    return out
 
 
 def poles(sys) -> np.ndarray:

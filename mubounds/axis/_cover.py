@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..certificate import Scalings, lmi_max_eig
+from ..frequency import response_of as response  # M(jω); ω = inf gives D
 from ..structure import BlockStructure
 from ..upper import mu_upper
 from ._kyp import crossings, whitened_q
@@ -42,19 +43,6 @@ class Interval:
     level: float
     centre: float
     scalings: Scalings
-
-
-def response(A, B, C, D, omega: np.ndarray) -> np.ndarray:
-    """``M(jω)`` (nw, p, m); ω = inf gives ``D``."""
-    omega = np.asarray(omega, float)
-    out = np.empty((omega.size, C.shape[0], B.shape[1]), complex)
-    fin = np.isfinite(omega)
-    out[~fin] = D
-    if np.any(fin):
-        n = A.shape[0]
-        lhs = 1j * omega[fin][:, None, None] * np.eye(n)[None] - A[None]
-        out[fin] = C[None] @ np.linalg.solve(lhs, np.broadcast_to(B.astype(complex), (int(fin.sum()), *B.shape))) + D
-    return out
 
 
 def _sample(lo: float, hi: float, k: int, offset: float = 0.5) -> np.ndarray:
