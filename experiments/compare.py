@@ -35,16 +35,13 @@ import subprocess
 import time
 from pathlib import Path
 
-import numpy as np
-
 from shuttle.provenance import provenance
 
-from . import plots
 from .common import (ANALYSES, CASE_NAMES, MU_ANALYSES, RESYNTH, RESYNTH_ANALYSES, T0, Task, add_common_arguments,
                      available_controllers, by_case, controller_order, finite, log, num,
                      parallel_calls, plan, report_errors, run_tasks, settings_from_args, step_followup, task_executor,
                      write_json, write_outputs)
-from .metrics import REF, compare as compare_metrics, curve
+from .metrics import REF, compare as compare_metrics
 from .reproducibility import controller_drift, reproducibility, rounding_sensitivity
 
 ALL_ANALYSES = ("np", "rs_complex", "rs_real", "rp", "wcperf", "step")
@@ -143,105 +140,7 @@ def check_summary(s: dict) -> list[str]:
 # --------------------------------------------------------------------------------------------------
 # figures
 
-def plot_mu_overlay(data: dict, a: str, out: Path) -> Path | None:
-    """One column per controller: the three cases' curves (top) and their change vs original in % (bottom),
-    the 1–50 rad/s band shaded."""
-    names = [n for n in controllers_in(data) if any(n in data[c].get(a, {}) for c in data)]
-    if not names:
-        return None
-    fig, axes = plots.figure(2, len(names), figsize=(4.2 * len(names), 7.0), sharex=True)
-    for j, n in enumerate(names):
-        ax, axd = axes[0, j], axes[1, j]
-        plots.band(ax, label=(j == 0))
-        plots.band(axd)
-        ref = data.get(REF, {}).get(a, {}).get(n)
-        for c in CASE_NAMES:
-            r = data.get(c, {}).get(a, {}).get(n)
-            if r is None:
-                continue
-            w, u, lo = curve(r)
-            st = plots.CASE_STYLES[c]
-            ax.loglog(w, u, lw=1.4, label=f"{c}: {num(r['upper']):.4g} @ {num(r['omega']):.3g}", **st)
-            if a != "np":
-                ax.loglog(w, np.where(lo > 0, lo, np.nan), lw=0.7, alpha=0.6, color=st["color"], ls=":")
-            if ref is not None and c != REF:
-                w0, u0, _ = curve(ref)
-                axd.semilogx(w, 100 * (u - u0) / u0, lw=1.2, **st, label=f"{c} vs original")
-        ax.axhline(1.0, color="0.5", lw=0.7)
-        ax.set_title(f"{n}", fontsize=10)
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=6.5, loc="lower left")
-        axd.axhline(0, color="0.5", lw=0.7)
-        axd.set_xlabel("frequency (rad/s)")
-        axd.grid(True, which="both", alpha=0.3)
-        if j == 0:
-            ax.set_ylabel(plots.YLABELS[a] + " (upper solid, lower dotted)")
-            axd.set_ylabel("change of the upper curve vs original (%)")
-            axd.legend(fontsize=7)
-    fig.suptitle(plots.TITLES[a] + ": the three actuator cases", fontsize=11)
-    return plots.save(fig, out / f"compare_{a}.png")
-
-
-def plot_wcperf_overlay(data: dict, out: Path) -> Path | None:
-    names = [n for n in controllers_in(data) if any(n in data[c].get("wcperf", {}) for c in data)]
-    if not names:
-        return None
-    fig, axes = plots.figure(1, len(names), figsize=(4.2 * len(names), 4.0))
-    for j, n in enumerate(names):
-        ax = axes[0, j]
-        for c in CASE_NAMES:
-            r = data.get(c, {}).get("wcperf", {}).get(n)
-            if r is None:
-                continue
-            al = np.asarray(r["alpha"], float)
-            up = np.array([num(x) for x in r["upper"]])
-            lo = np.array([num(x) for x in r["lower"]])
-            st = plots.CASE_STYLES[c]
-            ax.semilogy(al, np.where(np.isfinite(up), up, np.nan), marker="o", ms=3, label=f"{c} upper", **st)
-            ax.semilogy(al, np.where(np.isfinite(lo), lo, np.nan), marker="x", ms=4, lw=0.8, alpha=0.7,
-                        color=st["color"], ls=":", label=f"{c} lower")
-        ax.axhline(1.0, color="0.5", lw=0.7)
-        ax.set_title(n, fontsize=10)
-        ax.set_xlabel("α (max |δ_i|)")
-        ax.grid(True, which="both", alpha=0.3)
-        if j == 0:
-            ax.set_ylabel("worst-case performance")
-            ax.legend(fontsize=6.5)
-    fig.suptitle("Performance degradation (wcperf): the three actuator cases", fontsize=11)
-    return plots.save(fig, out / "compare_wcperf.png")
-
-
-def plot_time_overlay(data: dict, name: str, out: Path) -> Path | None:
-    sigs = (("phi", "φ (rad)"), ("ny", "n_y (ft/s²)"), ("turn_err", "r − 0.037φ (rad/s)"),
-            ("bank_err", "φ − φ_ideal (rad)"), ("theta_ele_dot", "elevon rate (rad/s)"),
-            ("theta_rud_dot", "rudder rate (rad/s)"), ("theta_ele_ddot", "elevon acceleration (rad/s²)"),
-            ("theta_rud_ddot", "rudder acceleration (rad/s²)"))
-    runs = {c: data[c]["step"][name] for c in CASE_NAMES if name in data.get(c, {}).get("step", {})}
-    if not runs:
-        return None
-    fig, axes = plots.figure(4, 2, figsize=(10.5, 11), sharex=True)
-    for ax, (s, lab) in zip(axes.ravel(), sigs):
-        lim = 0.0
-        for c, r in runs.items():
-            st = plots.CASE_STYLES[c]
-            nom = r["nominal"]["series"]
-            t = np.asarray(nom["t"], float)
-            y = np.array([num(v) for v in nom[s]])
-            lim = max(lim, float(np.nanmax(np.abs(y))))
-            ax.plot(t, y, lw=1.3, label=f"{c} nominal", **st)
-            per = r["perturbed"]["series"]
-            yp = np.array([num(v) for v in per[s]])
-            ax.plot(np.asarray(per["t"], float), yp, lw=0.8, alpha=0.55, color=st["color"], ls=":",
-                    label=f"{c} perturbed")
-        ax.set_ylim(-1.3 * lim if s != "phi" else -0.05, 1.3 * lim if s != "phi" else 0.65)
-        ax.set_ylabel(lab)
-        ax.grid(True, alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("time (s)")
-    axes[0, 0].legend(fontsize=6.5, ncol=2)
-    fig.suptitle(f"{name}: 0.5 rad bank-angle step, the three actuator cases (nominal solid, perturbed dotted)",
-                 fontsize=10)
-    return plots.save(fig, out / f"compare_time_{name}.png")
+from .figures import plot_mu_overlay, plot_time_overlay, plot_wcperf_overlay  # noqa: E402
 
 
 # --------------------------------------------------------------------------------------------------
