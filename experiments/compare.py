@@ -30,13 +30,12 @@ import argparse
 import json
 import math
 import platform
-import shutil
-import subprocess
 import time
 from pathlib import Path
 
 from shuttle.provenance import provenance
 
+from . import pdf
 from .common import (ANALYSES, CASE_NAMES, MU_ANALYSES, RESYNTH, RESYNTH_ANALYSES, T0, Task, add_common_arguments,
                      available_controllers, by_case, controller_order, finite, log, num,
                      parallel_calls, plan, report_errors, run_tasks, settings_from_args, step_followup, task_executor,
@@ -217,13 +216,24 @@ def finish(out: Path, cases, run_info: dict, *, parallel: str = "jobs", workers:
     s["run"] = run_info
     write_json(out / "summary.json", s)
     log(f"wrote {out / 'summary.json'}, {out / 'tables.md'}, {out / 'report.md'}, {out / 'report.tex'}")
-    if shutil.which("pdflatex"):
-        for _ in range(2):
-            pr = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "report.tex"],
-                                cwd=out, capture_output=True, text=True, timeout=300)
-        log(f"pdflatex: {'wrote report.pdf' if pr.returncode == 0 else 'FAILED (see report.log)'}")
+    # the PDF and the report's size (limits: experiments.pdf); the outcome is stored in summary.json's run.pdf
+    words = pdf.body_words(md)
+    log(f"report body: {words} words (limit {pdf.MAX_BODY_WORDS})")
+    build = pdf.build_pdf(out / "report.tex")
+    run_info["pdf"] = {**build.summary(), "body_words": words}
+    write_json(out / "summary.json", s)
+    if build.built:
+        log(f"wrote {out / 'report.pdf'} ({build.pages} pages, body "
+            f"{build.body_pages if build.body_pages is not None else '?'} pages; limit {pdf.MAX_BODY_PAGES})")
+    elif build.status == pdf.STATUS_NO_TEX:
+        log("report.pdf not built: no pdflatex or latexmk on PATH (Debian/Ubuntu: sudo apt-get install "
+            + " ".join(pdf.DEBIAN_PACKAGES) + ")")
     else:
-        log("pdflatex not on PATH: report.pdf not built (report.tex is self-contained)")
+        log(f"report.pdf NOT built, LaTeX failed: {build.message}")
+    for e in build.errors:
+        log(f"  LaTeX error: {e}")
+    for o in build.overfull:
+        log(f"  {o}")
     for part in tables_md.split("\n## "):
         if part.startswith("Cross-case table"):
             print("\n## " + part.strip() + "\n", flush=True)
@@ -236,6 +246,8 @@ def main(argv=None) -> int:
     p.add_argument("--resynth-wcperf", action="store_true", help="also run wcperf for k_h_resynth (~30 s per case)")
     p.add_argument("--report-only", action="store_true",
                    help="do not compute: rebuild summary, tables, figures and report from DIR/<case>/*.json")
+    p.add_argument("--strict-latex", action="store_true",
+                   help="exit non-zero unless report.pdf builds without LaTeX errors and overfull boxes (CI)")
     args = p.parse_args(argv)
     out = Path(args.out)
     if args.report_only:
@@ -252,7 +264,13 @@ def main(argv=None) -> int:
         run_info = run(args)
     s = finish(out, args.cases, run_info, parallel=args.parallel, workers=args.workers)
     log(f"study finished in {time.perf_counter() - T0:.1f}s wall")
-    return 1 if run_info.get("errors") else 0
+    built = s["run"].get("pdf") or {}
+    if built.get("status") == pdf.STATUS_NO_TEX:
+        log(pdf.INSTALL_HINT)
+    strict = pdf.strict_problems(built) if args.strict_latex else []
+    for problem in strict:
+        log(f"--strict-latex: {problem}")
+    return 1 if run_info.get("errors") or strict else 0
 
 
 if __name__ == "__main__":
