@@ -177,48 +177,48 @@ def bnb_peak(sys, blk, sw, out: dict, options: dict = BNB_OPTIONS) -> dict:
     return res
 
 
-def _plot_bands(ax, bands: np.ndarray, w: np.ndarray, col, first: bool) -> None:
+def _plot_bands(ax, bands: np.ndarray, w: np.ndarray, col) -> None:
     """The whole-axis certificate as steps: each interval's level over its ω range (clipped to the plot)."""
     for a, b, lev in bands:
         a, b = max(a, w[0]), min(b, w[-1])
         if b > a:
-            ax.plot([a, b], [lev, lev], color=col, lw=2.2, alpha=0.35, solid_capstyle="butt",
-                    label="bound certified for all ω" if first else None)
-            first = False
+            ax.plot([a, b], [lev, lev], color=col, lw=2.4, alpha=0.35, solid_capstyle="butt")
 
 
 def plot_case(kind: str, case: str, results: dict, path: Path) -> Path:
-    """The guide's figure for one case: every controller's upper (solid) and lower (dashed) bound."""
-    fig, ax = plots.figure()
-    ax = ax[0, 0]
-    plots.band(ax, label=True)
-    w_left = None
-    for name in controller_order(results):
+    """The guide's figure for one case: every controller's upper (solid) and lower (dotted) bound, the
+    whole-axis certified bound as pale steps, the values at ω = 0 on the strip left of the log axis, the
+    1–50 rad/s band; the legend (below) gives each peak. k_h_resynth is left out on the original case
+    (it is k_h there)."""
+    from matplotlib.lines import Line2D
+
+    from .figures import bound_handles, dc_handles, freq_range, mu_dc_marks, mu_lines
+    from .metrics import REF
+
+    fig = plots.blank((7.5, 4.9))
+    strip, ax = plots.dc_axes(fig, fig.add_gridspec(1, 1)[0, 0])
+    names = plots.drawn(controller_order(results), case)
+    lower = kind != "np"  # σ̄ is exact
+    hs = []
+    for name in names:
         r = results[name]
-        c = r["curve"]
-        w = np.asarray(c["omega"], float)
-        w_left = w[0]
-        col = plots.color(name)
-        ls = "-." if name == "k_h_resynth" else "-"
-        ax.loglog(w, np.asarray(c["upper"], float), ls, color=col,
-                  label=f"{name}: peak {r['upper']:.3g} at {r['omega']:.3g} rad/s")
+        mu_lines(ax, r, name, lower=lower)
         bands = (r.get("certified") or {}).get("bands")
         if bands is not None and len(bands):
-            _plot_bands(ax, np.asarray(bands, float), w, col, first=name == controller_order(results)[0])
-        if kind != "np":
-            lo = np.asarray(c["lower"], float)
-            ax.loglog(w, np.where(lo > 0, lo, np.nan), ":", color=col, lw=1)
-            if "dc_upper" in r:
-                ax.plot([w[0] / 1.6], [r["dc_upper"]], "D", color=col, ms=5)
-    if kind != "np" and w_left is not None:
-        ax.annotate("ω = 0", (w_left / 1.6, ax.get_ylim()[0]), fontsize=7, ha="center", va="bottom")
-    ax.axhline(1.0, color="0.5", lw=0.8)
-    ax.set_xlabel("frequency (rad/s)")
-    ax.set_ylabel(plots.YLABELS[kind])
-    ax.set_title(f"{plots.TITLES[kind]}\ncase: {case}" + ("" if kind == "np" else
-                 "  (solid: upper, dotted: lower, ◆: ω = 0)"), fontsize=9)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
+            _plot_bands(ax, np.asarray(bands, float), np.asarray(r["curve"]["omega"], float), plots.color(name))
+        at = "ω = 0" if float(r["omega"]) == 0 else f"{float(r['omega']):.3g} rad/s"
+        hs.append(Line2D([], [], color=plots.color(name), lw=2,
+                         label=f"{name}: peak {float(r['upper']):.4g} at {at}"))
+    mu_dc_marks(strip, [(results[n], n, REF) for n in names], lower=lower)
+    plots.freq_axis(ax, xlim=freq_range([results[n] for n in names]))
+    plots.log_floor(ax)
+    plots.unity(ax)
+    plots.unity(strip)
+    strip.set_ylabel(plots.YLABELS[kind])
+    ax.set_title(f"{plots.TITLES[kind]}, case {case}", loc="left")
+    hs += (bound_handles() if lower else []) + [Line2D([], [], color="0.5", lw=2.4, alpha=0.5,
+                                                       label="certified for all ω")] + dc_handles(lower)
+    plots.legend_below(fig, plots.handles(band=True, one=True, extra=hs), ncol=3)
     return plots.save(fig, path)
 
 

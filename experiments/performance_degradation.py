@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from matplotlib.lines import Line2D
 
 from . import plots
 from .common import Settings, analysis_main, case_dir, closed_loop, controller, controller_order, write_json
@@ -71,28 +72,25 @@ def compute(case, name, settings: Settings) -> dict:
 
 
 def plot_case(case: str, results: dict, path: Path) -> Path:
-    fig, ax = plots.figure()
+    """wcperf bounds of every controller on one case versus α: upper bound (line with markers), lower
+    bound (thin); ▲ at the top where the upper bound is ∞ (filled: a real δ of that size destabilises)."""
+    from .figures import infinite_handles, wc_lines
+
+    fig, ax = plots.figure(1, 1, figsize=(7.5, 4.2))
     ax = ax[0, 0]
-    for name in controller_order(results):
-        r = results[name]
-        from .common import num
-        al = np.asarray(r["alpha"], float)
-        up = np.array([num(x) for x in r["upper"]])
-        lo = np.array([num(x) for x in r["lower"]])
-        col = plots.color(name)
-        ax.semilogy(al, np.where(np.isfinite(up), up, np.nan), "-o", color=col, ms=3, label=f"{name} upper")
-        ax.semilogy(al, np.where(np.isfinite(lo), lo, np.nan), "--x", color=col, ms=4, label=f"{name} lower")
-        bad = al[~np.isfinite(lo)]
-        if bad.size:
-            ax.axvline(bad[0], color=col, ls=":", lw=1)
-            ax.text(bad[0], 1.0, f" {name} destabilised", color=col, fontsize=7, rotation=90, va="bottom")
-    ax.axhline(1.0, color="0.5", lw=0.8)
-    ax.set_xlabel("size of the real aero perturbation α (max |δ_i|)")
-    ax.set_ylabel("worst-case ‖performance‖∞")
-    ax.set_title(f"Performance degradation (wcperf), case: {case}\n(dotted vertical: a real δ of that size "
-                 "destabilises the loop)", fontsize=9)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    names = controller_order(results)
+    for name in names:
+        wc_lines(ax, results[name], name)
+    ax.set_yscale("log")
+    plots.log_labels(ax.yaxis)
+    plots.unity(ax)
+    ax.set_xlabel("size of the real aero perturbation α = max |δᵢ| (–)")
+    ax.set_ylabel("worst-case performance (–)")
+    ax.set_title(f"Performance degradation (wcperf), case {case}", loc="left")
+    ax.grid(True, which="major", alpha=0.35, lw=0.6)
+    extra = [Line2D([], [], color="k", lw=1.4, marker="o", ms=3.5, label="upper bound"),
+             Line2D([], [], color="k", lw=0.7, label="lower bound")] + infinite_handles(results.values())
+    plots.legend_below(fig, plots.handles(names, one=True, extra=extra), ncol=4)
     return plots.save(fig, path)
 
 

@@ -93,37 +93,26 @@ def _decimated(res: dict) -> dict:
     return r
 
 
-def _limits(ax, nominal, perturbed):
-    nmax = float(np.nanmax(np.abs(nominal))) if np.size(nominal) else 0.0
-    pm = np.abs(np.asarray(perturbed, float))
-    if not np.all(np.isfinite(pm)) or (nmax > 0 and np.nanmax(pm) > 50 * nmax):
-        lim = 5 * max(nmax, 1e-6)
-        ax.set_ylim(-lim, lim)
-        ax.text(0.98, 0.05, "perturbed response diverges", transform=ax.transAxes, ha="right", fontsize=7,
-                color="C3")
-
-
 def plot_controller(case: str, name: str, res: dict, path: Path) -> Path:
-    fig, axes = plots.figure(3, 2, figsize=(10, 8.5), sharex=True)
-    nom, per = res["nominal"]["series"], res["perturbed"]["series"]
+    """One controller's step response on one case: the :data:`PLOTTED` signals, nominal (solid) and
+    perturbed (dotted) in the controller's colour, φ_ideal in grey; the perturbation and the overshoots
+    in the title."""
+    from .figures import ideal_bank, step_handles, step_lines
+
+    fig, axes = plots.figure(3, 2, figsize=(7.5, 7.0), sharex=True)
     for ax, (sig, lab) in zip(axes.ravel(), PLOTTED):
-        t = np.asarray(nom["t"], float)
-        ax.plot(t, nom[sig], "-", color=plots.color(name), label="nominal")
-        with np.errstate(all="ignore"):
-            ax.plot(np.asarray(per["t"], float), per[sig], "--", color="k", lw=1, label="perturbed")
         if sig == "phi":
-            ideal = np.asarray(nom["phi"], float) - np.asarray(nom["bank_err"], float)
-            ax.plot(t, ideal, ":", color="0.4", lw=1, label="φ_ideal")
-        _limits(ax, nom[sig], per[sig])
+            ideal_bank(ax, res)
+        step_lines(ax, res, sig, name)
         ax.set_ylabel(lab)
-        ax.grid(True, alpha=0.3)
+        ax.grid(True, alpha=0.35, lw=0.6)
     for ax in axes[-1]:
-        ax.set_xlabel("time (s)")
-    axes[0, 0].legend(fontsize=7)
+        ax.set_xlabel("time t (s)")
     nm, pm = res["nominal"]["metrics"], res["perturbed"]["metrics"]
-    fig.suptitle(f"{name}, case {case}: 0.5 rad bank-angle step, nominal (solid) and perturbed (dashed)\n"
-                 f"perturbation: {res['delta_source']}; δ = {np.round(np.asarray(res['delta'], float), 2).tolist()}"
-                 f"\novershoot {nm['overshoot_pct']:.3g}% / {pm['overshoot_pct']:.3g}%", fontsize=8)
+    fig.suptitle(f"{name}, case {case}: 0.5 rad bank-angle step; overshoot {nm['overshoot_pct']:.3g} % nominal, "
+                 f"{pm['overshoot_pct']:.3g} % perturbed\nperturbation: {res['delta_source']}\n"
+                 f"δ = {np.round(np.asarray(res['delta'], float), 2).tolist()}", fontsize=8)
+    plots.legend_below(fig, plots.handles([name], extra=step_handles(ideal=True)), ncol=4)
     return plots.save(fig, path)
 
 
