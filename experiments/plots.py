@@ -214,11 +214,12 @@ def blank(figsize=(7.5, 5.0)):
 
 
 def save(fig, path: Path) -> Path:
-    """Write ``fig`` as a PNG at :data:`DPI` (no clipped legend: tight bounding box) and close it."""
+    """Write ``fig`` as a PNG at :data:`DPI`, its size as designed (the layout engine keeps legends and
+    titles inside), and close it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if fig.get_layout_engine() is None:
         fig.tight_layout()
-    fig.savefig(path, dpi=DPI, bbox_inches="tight", pad_inches=0.04)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
