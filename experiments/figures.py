@@ -134,6 +134,22 @@ def change_limits(ax, ranges) -> None:
     ax.set_ylim(lo - pad, hi + pad)
 
 
+def change_panel(ax, strip, pairs) -> None:
+    """The change panel of ``pairs`` = ``[(ref, other, controller, case), ...]``: :func:`change_lines` on
+    ``ax``, the change at ω = 0 on ``strip``, the line at 0, y limits covering the bold parts and ω = 0."""
+    ranges, marks = [], []
+    for ref, other, name, case in pairs:
+        ranges.append(change_lines(ax, ref, other, name, case))
+        d = dc_change(ref, other)
+        marks.append((plots.color(name), plots.CASE_MARKERS.get(case, "o"), d, None))
+        if np.isfinite(d):
+            ranges.append((d, d))
+    plots.dc_marks(strip, marks)
+    change_limits(ax, ranges)
+    for a in (ax, strip):
+        a.axhline(0.0, color="0.3", lw=0.8)
+
+
 def change_handles(case: str) -> list:
     """Legend entries for :func:`change_lines` (in the line style of ``case``)."""
     ls = plots.CASE_STYLES[case]["ls"]
@@ -272,23 +288,17 @@ def fig_case_change(data: dict, case: str, analyses=CHANGE_ANALYSES):
         names += [n for n in ctrl if n not in names]
         top_s, top = plots.dc_axes(fig, gs[0, j])
         bot_s, bot = plots.dc_axes(fig, gs[1, j], sharex=top)
-        ranges = []
         for n in ctrl:
             for c, r in ((REF, r0), (case, r1)):
                 mu_lines(top, r[n], n, c, lower=False)
-            ranges.append(change_lines(bot, r0[n], r1[n], n, case))
         mu_dc_marks(top_s, [(r[n], n, c) for n in ctrl for c, r in ((REF, r0), (case, r1))], lower=False)
-        plots.dc_marks(bot_s, [(plots.color(n), plots.CASE_MARKERS[case], dc_change(r0[n], r1[n]), None)
-                               for n in ctrl])
+        change_panel(bot, bot_s, [(r0[n], r1[n], n, case) for n in ctrl])
         plots.freq_axis(top, xlim=FREQ_RANGE, label=False)
         plots.freq_axis(bot, xlim=FREQ_RANGE, ylog=False)
         plots.log_floor(top)
-        change_limits(bot, ranges)
         top.tick_params(labelbottom=False)
         plots.unity(top)
         plots.unity(top_s)
-        for ax in (bot, bot_s):
-            ax.axhline(0.0, color="0.3", lw=0.8)
         top.set_title(f"{plots.SHORT_TITLES[a]}, upper bound", loc="left")
         top_s.set_ylabel(plots.YLABELS[a])
         bot_s.set_ylabel("change vs\noriginal (%)")
@@ -459,22 +469,15 @@ def plot_mu_overlay(data: dict, a: str, out: Path) -> Path | None:
         first = first or ax
         ref = data.get(REF, {}).get(a, {}).get(n)
         runs = [(data[c][a][n], c) for c in cases if n in data[c].get(a, {})]
-        ranges = []
         for r, c in runs:
             mu_lines(ax, r, n, c, lower=a != "np", lw=1.3)
-            if ref is not None and c != REF:
-                ranges.append(change_lines(axd, ref, r, n, c))
-        change_limits(axd, ranges)
         mu_dc_marks(strip, [(r, n, c) for r, c in runs], lower=False)
         if ref is not None:
-            plots.dc_marks(dstrip, [(plots.color(n), plots.CASE_MARKERS[c], dc_change(ref, r), None)
-                                    for r, c in runs if c != REF])
+            change_panel(axd, dstrip, [(ref, r, n, c) for r, c in runs if c != REF])
         last = i == len(names) - 1
         plots.freq_axis(ax, xlim=freq_range([r for r, _ in runs]), label=last)
         plots.freq_axis(axd, label=last, ylog=False)
         plots.log_floor(ax)
-        for a_ in (axd, dstrip):
-            a_.axhline(0.0, color="0.3", lw=0.8)
         plots.unity(ax)
         plots.unity(strip)
         if not last:

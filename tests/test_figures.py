@@ -298,3 +298,16 @@ def test_step_figure_nominal_solid_perturbed_dotted(data):
     assert styles == {"-"}
     assert {ln.get_linestyle() for ln in lines if np.array_equal(ln.get_ydata(), perturbed)} == {":"}
     plt.close(fig)
+
+
+def test_change_panel_keeps_the_dc_change_in_view(data):
+    ref = data["original"]["rp"]["k_x"]
+    other = {**data["no_delay"]["rp"]["k_x"], "dc_upper": 0.5 * ref["dc_upper"]}  # −50 % at ω = 0
+    fig, ax = plt.subplots()
+    strip = ax.inset_axes([-0.1, 0, 0.05, 1], sharey=ax)
+    figures.change_panel(ax, strip, [(ref, other, "k_x", "no_delay")])
+    lo, hi = ax.get_ylim()
+    assert lo < -50 < hi and hi > 0
+    [mark] = [ln for ln in strip.get_lines() if ln.get_marker() == plots.CASE_MARKERS["no_delay"]]
+    assert mark.get_ydata()[0] == pytest.approx(-50.0)
+    plt.close(fig)
