@@ -53,6 +53,8 @@ SHORT_TITLES = {"np": "nominal performance (σ̄)", "rs_complex": "robust stabil
 YLABELS = {"np": "σ̄ (–)", "rs_complex": "μ (–)", "rs_real": "μ (–)", "rp": "μ (–)"}
 FREQ_LABEL = "frequency ω (rad/s)"
 BAND_STYLE = {"color": "0.88", "lw": 0, "zorder": 0}
+#: the line at 1: grey and solid (dashes and dots mark the cases and the lower bounds)
+UNITY_STYLE = {"color": "0.45", "lw": 1.0, "ls": "-", "zorder": 1}
 
 
 def color(name: str) -> str:
@@ -82,7 +84,7 @@ def band_label() -> str:
 
 def unity(ax, label: bool = False) -> None:
     """The line at 1 (μ = 1: the robustness limit; wcperf = 1: the performance specification)."""
-    ax.axhline(1.0, color="0.3", lw=0.8, ls=(0, (6, 3)), zorder=1, label="1" if label else None)
+    ax.axhline(1.0, **UNITY_STYLE, label="1" if label else None)
 
 
 def log_labels(axis) -> None:
@@ -190,7 +192,7 @@ def handles(names=(), cases=(), band: bool = False, one: bool = False, extra=())
     if band:
         hs.append(Patch(color=BAND_STYLE["color"], label=band_label()))
     if one:
-        hs.append(Line2D([], [], color="0.3", lw=0.8, ls=(0, (6, 3)), label="1"))
+        hs.append(Line2D([], [], **UNITY_STYLE, label="1"))
     return hs
 
 
