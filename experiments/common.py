@@ -14,6 +14,7 @@ import dataclasses
 import functools
 import importlib
 import json
+import logging
 import math
 import multiprocessing
 import os
@@ -63,9 +64,13 @@ LARGE = 1e300               # stands in for inf where a float is required
 T0 = time.perf_counter()
 
 
+_logger = logging.getLogger("experiments")
+
+
 def log(msg: str) -> None:
-    """A progress line with the elapsed wall time since the program started."""
-    print(f"[{time.perf_counter() - T0:7.1f}s] {msg}", flush=True)
+    """A progress line (logger ``experiments``; the CLI stamps it with the elapsed time,
+    :func:`experiments.progress.setup_logging`)."""
+    _logger.info(msg)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -373,15 +378,16 @@ def task_executor(address: str | None, workers: int = 2):
 
 
 def run_tasks(tasks: list[Task], settings: Settings, *, parallel: str = "jobs", workers: int = 2,
-              followup=None, executor: Executor | None = None) -> dict:
+              followup=None, executor: Executor | None = None, progress=None) -> dict:
     """Run ``tasks``; returns ``{(analysis, case, controller): result}``.
 
     ``executor``: any ``concurrent.futures.Executor`` (e.g. a Dask cluster's, :func:`task_executor`) runs
     the tasks, biggest first; otherwise ``parallel="jobs"``: a process pool (fork) of ``workers``;
     ``"sweep"``/``"serial"``: one after another in this process (``settings.sweep_executor`` says whether
     each mu_sweep uses its own pool). ``followup(task, result) -> list[Task]`` may add tasks when one
-    finishes (the time responses wait for the worst-case perturbation of their wcperf task). Results do not
-    depend on where the tasks run.
+    finishes (the time responses wait for the worst-case perturbation of their wcperf task).
+    ``progress(done, total, label)`` is called after each task (the CLI's bar, :class:`experiments.progress.TaskBar`).
+    Results do not depend on where the tasks run.
     """
     results: dict = {}
     order = {"rp": 0, "wcperf": 1, "rs_real": 2, "rs_complex": 3, "np": 4, "step": 5}
@@ -395,6 +401,8 @@ def run_tasks(tasks: list[Task], settings: Settings, *, parallel: str = "jobs", 
             f"[{len(results)}/{total[0]}]")
         new = list(followup(task, res)) if followup else []
         total[0] += len(new)
+        if progress is not None:
+            progress(len(results), total[0], task.label)
         return new
 
     def on_pool(pool, where):
@@ -481,8 +489,9 @@ def analysis_main(analysis: str, argv=None, *, description: str = "") -> int:
     p = argparse.ArgumentParser(prog=f"python -m {ANALYSES[analysis]}", description=description)
     add_common_arguments(p)
     args = p.parse_args(argv)
+    from .progress import TaskBar, setup_logging
+    setup_logging()
     settings = settings_from_args(args)
-    mod = module(analysis)
     controllers = available_controllers(args.controllers)
     log(f"{analysis}: cases {', '.join(args.cases)}; controllers {', '.join(controllers) or 'none'}"
         f"{'' if args.no_resynth else ' + ' + RESYNTH}; {settings.points} points")
@@ -493,9 +502,13 @@ def analysis_main(analysis: str, argv=None, *, description: str = "") -> int:
         followup = step_followup
         if not args.no_resynth:
             tasks += [Task("step", case, RESYNTH) for case in args.cases]
+    bar = TaskBar()
     with task_executor(args.dask, args.workers) as ex:
-        results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers, followup=followup,
-                            executor=ex)
+        try:
+            results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers, followup=followup,
+                                executor=ex, progress=bar)
+        finally:
+            bar.close()
     report_errors(results)
     calls = [(write_outputs, (a, case, by_case(results, a)[case], Path(args.out), settings))
              for case in args.cases for a in want if by_case(results, a).get(case)]

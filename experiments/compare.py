@@ -35,13 +35,16 @@ from pathlib import Path
 
 from shuttle.provenance import provenance
 
-from . import pdf
-from .common import (ANALYSES, CASE_NAMES, MU_ANALYSES, RESYNTH, RESYNTH_ANALYSES, T0, Task, add_common_arguments,
+from . import figures, pdf
+from .common import (CASE_NAMES, MU_ANALYSES, RESYNTH, RESYNTH_ANALYSES, T0, Task, add_common_arguments,
                      available_controllers, by_case, controller_order, finite, log, num,
                      parallel_calls, plan, report_errors, run_tasks, settings_from_args, step_followup, task_executor,
                      write_json, write_outputs)
+from .findings import findings
 from .metrics import REF, compare as compare_metrics
+from .progress import TaskBar, setup_logging
 from .reproducibility import controller_drift, reproducibility, rounding_sensitivity
+from .study_tables import overview_markdown, write_csv
 
 ALL_ANALYSES = ("np", "rs_complex", "rs_real", "rp", "wcperf", "step")
 
@@ -159,9 +162,13 @@ def run(args) -> dict:
     if not args.no_resynth and not args.resynth_wcperf:
         tasks += [Task("step", c, RESYNTH) for c in args.cases]
     t = time.perf_counter()
+    bar = TaskBar()
     with task_executor(args.dask, args.workers) as ex:
-        results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers,
-                            followup=step_followup, executor=ex)
+        try:
+            results = run_tasks(tasks, settings, parallel=args.parallel, workers=args.workers,
+                                followup=step_followup, executor=ex, progress=bar)
+        finally:
+            bar.close()
     compute_seconds = time.perf_counter() - t
     errors = report_errors(results)
     calls = [(write_outputs, (a, case, by_case(results, a)[case], out, settings))
@@ -193,8 +200,11 @@ def finish(out: Path, cases, run_info: dict, *, parallel: str = "jobs", workers:
     calls = ([(plot_mu_overlay, (data, a, out)) for a in MU_ANALYSES] + [(plot_wcperf_overlay, (data, out))]
              + [(plot_time_overlay, (data, n, out)) for n in names])
     keys = list(MU_ANALYSES) + ["wcperf"] + [f"time_{n}" for n in names]
-    figs = {k: p.name for k, p in zip(keys, parallel_calls(calls, parallel=parallel, workers=workers)) if p}
-    log(f"cross-case figures: {', '.join(figs.values())}")
+    overlays = {k: p.name for k, p in zip(keys, parallel_calls(calls, parallel=parallel, workers=workers)) if p}
+    log(f"cross-case figures: {', '.join(overlays.values())}")
+    figs = figures.report_figures(data, out)
+    log(f"report figures: {', '.join(figs.values()) or 'none'}")
+    F = findings(data, cmp, names)
     settings = run_info.get("settings") or {}
     run_info = dict(run_info)
     run_info.setdefault("python", platform.python_version())
@@ -207,8 +217,10 @@ def finish(out: Path, cases, run_info: dict, *, parallel: str = "jobs", workers:
     bad = check_summary(s)
     if bad:
         log("summary.json shape problems: " + "; ".join(bad))
-    doc, tables_md = report.build(data, cmp, figs, run_info, out, provenance=prov, reproducibility=drift)
+    doc, tables_md = report.build(data, cmp, figs, run_info, out, F=F, provenance=prov, reproducibility=drift)
     (out / "tables.md").write_text(tables_md)
+    csvs = write_csv(F, out)
+    log(f"wrote {', '.join(p.name for p in csvs)}")
     md = doc.markdown()
     (out / "report.md").write_text(md)
     (out / "report.tex").write_text(doc.latex())
@@ -234,9 +246,7 @@ def finish(out: Path, cases, run_info: dict, *, parallel: str = "jobs", workers:
         log(f"  LaTeX error: {e}")
     for o in build.overfull:
         log(f"  {o}")
-    for part in tables_md.split("\n## "):
-        if part.startswith("Cross-case table"):
-            print("\n## " + part.strip() + "\n", flush=True)
+    print("\n" + overview_markdown(F), flush=True)
     return s
 
 
@@ -249,6 +259,7 @@ def main(argv=None) -> int:
     p.add_argument("--strict-latex", action="store_true",
                    help="exit non-zero unless report.pdf builds without LaTeX errors and overfull boxes (CI)")
     args = p.parse_args(argv)
+    setup_logging()
     out = Path(args.out)
     if args.report_only:
         prev = out / "summary.json"

@@ -47,6 +47,35 @@ def _escape(s: str) -> str:
     return "".join(ch if ord(ch) < 128 else "?" for ch in s)
 
 
+TEXT_WIDTH_CHARS = 110  # characters of \small text (plus column separation) across a 17 cm text width
+
+
+def column_spec(header, rows) -> str:
+    """LaTeX column types that fit the text width without shrinking: short columns ``l``, and when the
+    natural width would overflow, the widest columns wrapped as ``p{…}`` in proportion to their text."""
+    cols = list(zip(header, *rows)) if rows else [(h,) for h in header]
+    width = [max(len(str(c)) for c in col) + 3 for col in cols]  # + column separation
+    if sum(width) <= TEXT_WIDTH_CHARS:
+        return "l" * len(width)
+    spare = TEXT_WIDTH_CHARS
+    fixed = {}
+    # narrow columns keep their natural width; the rest share what is left, by their length
+    for k in sorted(range(len(width)), key=width.__getitem__):
+        if width[k] * (len(width) - len(fixed)) <= spare:
+            fixed[k] = width[k]
+            spare -= width[k]
+    wide = [k for k in range(len(width)) if k not in fixed]
+    total = sum(width[k] for k in wide)
+    spec = []
+    for k in range(len(width)):
+        if k in fixed:
+            spec.append("l")
+        else:
+            frac = max(spare * width[k] / total - 3, 4) / TEXT_WIDTH_CHARS
+            spec.append(r">{\raggedright\arraybackslash}p{" + f"{frac:.3f}" + r"\linewidth}")
+    return "".join(spec)
+
+
 @dataclass
 class Doc:
     title: str
@@ -70,6 +99,14 @@ class Doc:
 
     def refs(self, entries):
         self.items.append(("refs", list(entries)))
+
+    def label(self, name: str):
+        """A LaTeX label at this point (e.g. ``body-end``: its page number is the body's length)."""
+        self.items.append(("label", name))
+
+    def appendix(self):
+        """Everything after this is appendix (LaTeX letters its sections A, B, …)."""
+        self.items.append(("appendix",))
 
     # ---------------------------------------------------------------------------------------------
     def markdown(self) -> str:
@@ -99,26 +136,32 @@ class Doc:
                 lines += [f"![Figure {nfig}: {cap}]({path})", "", f"*Figure {nfig}.* {cap}", ""]
             elif kind == "refs":
                 lines += [f"{k + 1}. {r}" for k, r in enumerate(it[1])] + [""]
+            # "label" and "appendix" only mark places in the LaTeX
         return "\n".join(lines)
 
     def latex(self) -> str:
         out = [r"\documentclass[10pt,a4paper]{article}",
                r"\usepackage[T1]{fontenc}",
+               r"\usepackage{lmodern}",  # scalable fonts (T1 Computer Modern would be bitmaps)
                r"\usepackage[margin=2cm]{geometry}",
                r"\usepackage{graphicx}",
                r"\usepackage{amsmath}",
                r"\usepackage{float}",
+               r"\usepackage{array}",
                r"\usepackage[hidelinks]{hyperref}",
                r"\setlength{\parskip}{0.5em}\setlength{\parindent}{0pt}",
                r"\title{" + tex_text(self.title) + "}",
-               r"\author{" + tex_text(self.subtitle) + "}",
-               r"\date{}",
+               r"\author{}",
+               r"\date{\small " + tex_text(self.subtitle) + "}",  # \author sets one unbreakable line
                r"\begin{document}", r"\maketitle"]
         sec = {1: "section", 2: "subsection", 3: "subsubsection"}
+        appendix = False
         for it in self.items:
             kind = it[0]
             if kind == "h":
                 title = re.sub(r"^\(?\d+\)?\.?\s+", "", it[2]) if it[1] == 1 else it[2]
+                if appendix and it[1] == 1:
+                    title = re.sub(r"^Appendix [A-Z]\.?\s+", "", title)
                 out.append("\\" + sec.get(it[1], "paragraph") + "{" + tex_text(title) + "}")
             elif kind == "p":
                 out.append(tex_text(it[1]) + "\n")
@@ -128,22 +171,26 @@ class Doc:
                 out.append(r"\end{itemize}")
             elif kind == "table":
                 _, cap, header, rows, note = it
-                spec = "l" * len(header)
                 out += [r"\begin{table}[H]\centering\small",
                         r"\caption{" + tex_text(cap) + "}",
-                        r"\resizebox{\linewidth}{!}{%",
-                        r"\begin{tabular}{" + spec + "}", r"\hline",
+                        r"\begin{tabular}{" + column_spec(header, rows) + "}", r"\hline",
                         " & ".join(tex_text(h) for h in header) + r" \\ \hline"]
                 out += [" & ".join(tex_text(c) for c in r) + r" \\" for r in rows]
-                out += [r"\hline", r"\end{tabular}}"]
+                out += [r"\hline", r"\end{tabular}"]
                 if note:
-                    out.append(r"\par\footnotesize " + tex_text(note))
+                    out.append(r"\par\smallskip\begin{minipage}{\linewidth}\footnotesize " + tex_text(note)
+                               + r"\end{minipage}")
                 out.append(r"\end{table}")
             elif kind == "fig":
                 _, path, cap, w = it
                 out += [r"\begin{figure}[H]\centering",
                         rf"\includegraphics[width={w:.2f}\linewidth]{{{path}}}",
                         r"\caption{" + tex_text(cap) + "}", r"\end{figure}"]
+            elif kind == "label":
+                out.append(r"\label{" + it[1] + "}")
+            elif kind == "appendix":
+                out.append(r"\appendix")
+                appendix = True
             elif kind == "refs":
                 out.append(r"\begin{enumerate}")
                 out += [r"\item " + tex_text(r) for r in it[1]]

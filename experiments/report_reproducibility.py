@@ -8,7 +8,7 @@ from .document import Doc
 __all__ = ["reproducibility_sentence", "reproducibility_section"]
 
 _NAMES = {"np": "NP σ̄", "rs_complex": "RS complex μ", "rs_real": "RS real μ", "rp": "RP μ"}
-_APPENDIX = "Appendix “Reproducibility and provenance”"
+_APPENDIX = "Appendix B"
 
 
 def _e(x) -> str:
@@ -30,7 +30,7 @@ def reproducibility_sentence(rep: dict, *, pointer: bool = True) -> str:
 
 def reproducibility_section(doc: Doc, provenance: dict | None, rep: dict) -> None:
     """Appendix: the regeneration measurements and the provenance table."""
-    doc.h(1, "Appendix: reproducibility and provenance")
+    doc.h(1, "Appendix B. Reproducibility and provenance")
     doc.p("k_h is the H∞ central controller one bisection step (0.1) above the optimal γ, where the Riccati "
           "solutions are ill-conditioned: another LAPACK or BLAS build, or another CPU kernel, rounds them "
           "differently and moves every number computed with k_h. Two measurements tell how much.")

@@ -12,6 +12,7 @@ import importlib.metadata
 import json
 import math
 import platform
+import re
 from pathlib import Path
 
 import pytest
@@ -123,7 +124,7 @@ def test_provenance_and_reproducibility_recorded(study):
     assert rep["max_rel"] == max(rep["regenerated"]["max_rel"], rnd["max_rel"]) < 1e-4
     assert rep["digits"] >= 3
     md = (out / "report.md").read_text()
-    assert "Appendix: reproducibility and provenance" in md
+    assert "Appendix B. Reproducibility and provenance" in md
     assert f"about {rep['digits']} significant digits" in md
     assert prov["controllers"]["k_h"]["sha256"][:16] in md and prov["packages"]["slycot"] in md
 
@@ -131,20 +132,41 @@ def test_provenance_and_reproducibility_recorded(study):
 def test_report_structure(study):
     out, _ = study
     md = (out / "report.md").read_text()
-    for heading in ("Introduction to the robustness analysis problem", "Effect of the actuator delay",
-                    "damping factor and natural frequency", "Summary and comments", "References"):
+    for heading in ("Introduction: the robustness problem", "Effect of the actuator delay",
+                    "damping and natural frequency", "Summary and comments", "References", "Appendix A"):
         assert heading in md, heading
     for ref in ("Doyle, K. Lenz and A. Packard", "Fan, A. L. Tits", "The complex structured singular value",
                 "Young and J. C. Doyle", "User's Guide"):
         assert ref in md, ref
-    assert "compare_rp.png" in md and "original/rp.png" in md
+    body = md.split("## 5. References")[0]
+    assert not re.search(r"\bnan\b", body, re.IGNORECASE) and "n/a" not in body  # every number computed
+    assert "![Figure 1" in md
     tex = (out / "report.tex").read_text()
     assert tex.startswith(r"\documentclass") and tex.rstrip().endswith(r"\end{document}")
-    assert r"\includegraphics" in tex and r"\begin{tabular}" in tex
+    assert r"\includegraphics" in tex and r"\begin{tabular}" in tex and r"\label{body-end}" in tex
+    assert r"\resizebox" not in tex  # tables are never shrunk to fit
     assert all(ord(ch) < 128 for ch in tex), "report.tex must be plain ASCII for pdflatex"
     assert tex.count(r"\begin{table}") == tex.count(r"\end{table}")
     for line in tex.splitlines():  # math delimiters balanced on every line
         assert line.replace(r"\$", "").count("$") % 2 == 0, line
+
+
+def test_csv_tables_beside_the_summary(study):
+    """peaks.csv holds every (case, controller, test) of summary.json with the same bounds."""
+    import csv
+
+    out, _ = study
+    s = json.loads((out / "summary.json").read_text())
+    rows = list(csv.DictReader((out / "peaks.csv").open()))
+    want = {(c, n, a) for c, e in s["cases"].items() for n, per in e["controllers"].items() for a in per}
+    assert {(r["case"], r["controller"], r["test"]) for r in rows} == want
+    for r in rows:
+        v = s["cases"][r["case"]]["controllers"][r["controller"]][r["test"]]
+        up = v.get("bnb_upper", v["upper"]) if v.get("bnb_status", "not needed") != "not needed" else v["upper"]
+        assert float(r["upper"]) == pytest.approx(up, rel=1e-12)
+        assert float(r["lower"]) <= float(r["upper"]) * (1 + 1e-9)
+    for name in ("changes.csv", "wcperf.csv", "steps.csv"):
+        assert len((out / name).read_text().splitlines()) > 1, name
 
 
 def test_jsonable_strict():

@@ -60,7 +60,6 @@ def test_report_pdf_builds_without_latex_errors(report):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="report rewrite in progress (issue 19)")
 def test_report_size_limits(report):
     """The limits of issue 19: ≤ 6000 body words; with TeX ≤ 15 body pages (label body-end), ≤ 30 pages in all,
     no overfull box (what ``--strict-latex`` checks)."""
