@@ -410,7 +410,7 @@ def _summary(doc: Doc, F: Findings, fg: _Figures) -> None:
     doc.bullets(pts)
     _step_paragraph(doc, F, fg)
     fg.place(doc, "step", "The 0.5 rad bank-angle step: bank angle and elevon rate, nominal (solid) and with the "
-                          "worst-case Δ found (dotted), on the original and the 90% actuators.")
+                          "worst-case Δ found for each case (dotted), on the original and the 90% actuators.")
     doc.p("Comments and suggestions:")
     doc.bullets(_suggestions(F))
 

@@ -91,8 +91,8 @@ def appendix_tables(F: Findings) -> list[Table]:
                           "every ω ∈ [0, ∞], and the relative gap.",
                           ["controller", "test", "lower", "upper", "ω (rad/s)", "all ω", "gap"], _peak_rows(F, c))))
     for c in F.effects:
-        out.append(Table((f"{c} against the original case: peak (original → {c}), its change, the largest change "
-                          f"of the upper-bound curve in {BAND[0]:g}–{BAND[1]:g} rad/s where the curve is at least "
+        out.append(Table((f"{c} against the original case: the peak of the LMI upper-bound curve on the grid "
+                          f"(original → {c}; before branch and bound), its change, the largest change of the curve in {BAND[0]:g}–{BAND[1]:g} rad/s where the curve is at least "
                           "0.1 of its peak (at ω, rad/s), and the mean change there.",
                           ["controller", "test", "peak", "change", "largest in band (ω)", "band mean"],
                           _change_rows(F, c))))

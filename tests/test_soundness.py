@@ -90,11 +90,17 @@ def test_time_limit_bounds_the_whole_call(backend, rng):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MuSolverWarning)
         t = time.perf_counter()
+        mu_upper(Ms, blk, backend=backend)
+        unlimited = time.perf_counter() - t
+        t = time.perf_counter()
         r = mu_upper(Ms, blk, backend=backend, time_limit=limit)
         elapsed = time.perf_counter() - t
     assert r.verify()
-    one_iteration = 0.3
-    assert elapsed <= 1.1 * limit + one_iteration, elapsed
+    # one iteration's time scales with the machine's load: measured against the same call without a limit
+    # (2.6 s on an idle core here, ~25 iterations), never below 0.3 s
+    one_iteration = max(0.3, unlimited / 8)
+    assert unlimited > 1.1 * limit + one_iteration, "the problem must need longer than the limit"
+    assert elapsed <= 1.1 * limit + one_iteration, (elapsed, unlimited)
 
 
 def test_frd_objects_are_frequency_responses():
