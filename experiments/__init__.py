@@ -7,7 +7,11 @@
   ``time_response`` (7-45/46) — each writes ``DIR/<case>/<analysis>.json`` and its figure(s);
 * ``compare`` — everything for all cases, ``DIR/summary.json``, tables, overlays, ``report.md``/``report.tex``.
 
-Shared code: :mod:`.common` (settings/CLI, controllers, cached closed loops, tasks and the process pool, JSON),
-:mod:`.mu_analysis`, :mod:`.metrics` (cross-case comparisons), :mod:`.report` and :mod:`.document` (the
+Shared code: :mod:`.common` (settings/CLI, controllers, cached closed loops, tasks and the process pool, the
+JSON encoding of numbers and the registry of analyses), :mod:`.mu_analysis` (the four frequency-domain tests,
+one :class:`~.mu_analysis.FrequencyAnalysis` each), :mod:`.store` (every file the study reads and writes:
+per-case results, summary.json), :mod:`.records` (typed results with JSON round-trips),
+:mod:`.summary_schema` (the shape of summary.json, ``docs/summary-schema.md``), :mod:`.metrics` (cross-case
+comparisons), :mod:`.findings` (the comparisons the report states), :mod:`.report` and :mod:`.document` (the
 report), :mod:`.plots`.
 """

@@ -1,10 +1,12 @@
 """Shared pieces of the shuttle experiments: settings and CLI, controllers, cached closed loops, job
-planning and running (serially or on a process pool), JSON writing, progress lines.
+planning and running (serially, on one forked process pool helper or on any executor), the JSON encoding of
+numbers, progress lines.
 
 Every analysis is a *task* ``(analysis, case, controller)`` computed by a pure function
 ``compute(case, controller, settings, **extra) -> dict`` of its module (registered in :data:`ANALYSES`), so
 the same code runs in a standalone module (``python -m experiments.robust_performance``), in the cross-case
-study (``python -m experiments.compare``), serially or in forked worker processes.
+study (``python -m experiments.compare``), serially or in forked worker processes. The study's files are
+read and written by :mod:`experiments.store`.
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ import argparse
 import dataclasses
 import functools
 import importlib
-import json
 import logging
 import math
 import multiprocessing
@@ -27,6 +28,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+__all__ = ["CASE_NAMES", "CASE_LABELS", "CONTROLLERS", "RESYNTH", "ALL_CONTROLLERS", "MU_ANALYSES", "ANALYSES",
+           "RESYNTH_ANALYSES", "BLK_RP", "BLK_RS_COMPLEX", "BLK_RS_REAL", "BAND", "DEFAULT_ALPHAS", "WCPERF_LEVELS",
+           "LARGE", "T0", "log", "Settings", "parse_floats", "parse_names", "add_common_arguments",
+           "settings_from_args", "controller", "closed_loop", "available_controllers", "perturbed_stable",
+           "jsonable", "finite", "num", "Task", "module", "run_task", "task_executor", "forked_pool", "run_tasks",
+           "parallel_calls", "write_outputs", "plan", "by_case", "controller_order", "analysis_main",
+           "step_followup", "report_errors"]
 
 # One BLAS thread per process (see the Makefile) and a headless matplotlib, before numpy/matplotlib load
 # anything heavy in a fresh interpreter.
@@ -43,7 +52,11 @@ RESYNTH = "k_h_resynth"
 ALL_CONTROLLERS = CONTROLLERS + (RESYNTH,)
 MU_ANALYSES = ("np", "rs_complex", "rs_real", "rp")
 
-#: analysis key → module implementing ``compute`` / ``write_case``
+#: The one registry of the study's analyses: key → module. Each module exposes
+#: ``compute(case, controller, settings, **extra) -> dict`` (one result, JSON-encodable) and
+#: ``write_case(case, results, out, settings) -> list[Path]`` (``DIR/<case>/<key>.json`` through
+#: :mod:`experiments.store`, and the figures) and runs alone (``python -m <module>``). The four frequency-domain
+#: tests (:data:`MU_ANALYSES`) are instances of :class:`experiments.mu_analysis.FrequencyAnalysis`.
 ANALYSES = {
     "np": "experiments.nominal_performance",
     "rs_complex": "experiments.robust_stability_complex",
@@ -59,6 +72,7 @@ from shuttle import BLK_RP, BLK_RS_COMPLEX, BLK_RS_REAL  # noqa: E402,F401  (the
 
 BAND = (1.0, 50.0)          # rad/s: where the actuator cases differ (shared/reference, last section)
 DEFAULT_ALPHAS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.75, 1.0)
+WCPERF_LEVELS = (0.5, 1.0)  # α at which every wcperf result quotes its bounds (its "at" entries, keys f"{α:g}")
 LARGE = 1e300               # stands in for inf where a float is required
 
 T0 = time.perf_counter()
@@ -93,18 +107,22 @@ class Settings:
     sweep_executor: str = "serial"     # mu_sweep's own executor inside a task ("serial" or "auto")
 
     def omega(self) -> np.ndarray:
+        """The μ / σ̄ grid: ``points`` log-spaced frequencies ``wmin..wmax`` (rad/s)."""
         return np.logspace(math.log10(self.wmin), math.log10(self.wmax), int(self.points))
 
     def wcperf_omega(self) -> np.ndarray:
+        """The wcperf grid: 0 plus ``wcperf_points`` log-spaced frequencies 1e-2..1e2 rad/s."""
         return np.r_[0.0, np.logspace(-2, 2, int(self.wcperf_points))]
 
     def as_dict(self) -> dict:
+        """The settings as plain JSON values (stored with every result file and in summary.json)."""
         d = dataclasses.asdict(self)
         d["alphas"] = list(self.alphas)
         return d
 
 
 def parse_floats(text: str) -> tuple:
+    """argparse type: ``"0,0.5,1"`` → ``(0.0, 0.5, 1.0)`` (a clear error for anything else or an empty list)."""
     try:
         vals = tuple(float(x) for x in text.split(",") if x.strip())
     except ValueError:
@@ -115,6 +133,7 @@ def parse_floats(text: str) -> tuple:
 
 
 def parse_names(allowed):
+    """argparse type factory: a comma-separated list of names, each one of ``allowed``."""
     def parse(text: str) -> tuple:
         names = tuple(x.strip() for x in text.split(",") if x.strip())
         bad = [n for n in names if n not in allowed]
@@ -125,6 +144,8 @@ def parse_names(allowed):
 
 
 def add_common_arguments(p: argparse.ArgumentParser, *, points_default: int = 100) -> None:
+    """The options every analysis module and the study share (output directory, grids, cases, controllers,
+    parallelism) on the parser ``p``."""
     p.add_argument("--out", default="results", type=Path, help="output directory (default: results)")
     p.add_argument("--points", type=int, default=points_default,
                    help=f"frequency points, log-spaced 1e-2..1e3 rad/s (default {points_default})")
@@ -162,6 +183,7 @@ def add_common_arguments(p: argparse.ArgumentParser, *, points_default: int = 10
 
 
 def settings_from_args(args) -> Settings:
+    """:class:`Settings` from the parsed common options (α = 0 always included, sorted)."""
     alphas = tuple(sorted(set(float(a) for a in args.alphas)))
     if alphas[0] != 0.0:
         alphas = (0.0,) + alphas
@@ -177,6 +199,7 @@ def settings_from_args(args) -> Settings:
 
 @functools.lru_cache(maxsize=None)
 def _resynth(case: str):
+    """k_h re-synthesised on ``case`` and its info (γ, its lower bracket, order, source); cached."""
     import shuttle
     res = shuttle.design_k_h(case)
     return res.controller, {"gamma": float(res.gamma), "gamma_lower": float(res.gamma_lower),
@@ -185,6 +208,7 @@ def _resynth(case: str):
 
 @functools.lru_cache(maxsize=None)
 def _stored(name: str):
+    """A stored controller ``shuttle/data/<name>.npz`` and its info (order, source, provenance); cached."""
     import shuttle
     K = shuttle.load_controller(name)
     try:
@@ -245,7 +269,7 @@ def perturbed_stable(sys, delta) -> tuple[bool, float]:
 
 
 # --------------------------------------------------------------------------------------------------
-# JSON
+# JSON encoding of numbers (the files themselves: experiments.store)
 
 def jsonable(obj):
     """Plain JSON types: numpy → python; inf → "inf"/"-inf"; NaN → None (strict JSON, no NaN literals)."""
@@ -297,21 +321,14 @@ def num(x) -> float:
     return float(x)
 
 
-def write_json(path: Path, data) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(jsonable(data), indent=1, allow_nan=False)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(text + "\n")
-    tmp.replace(path)
-    return path
-
-
 # --------------------------------------------------------------------------------------------------
 # tasks
 
 @dataclass(frozen=True)
 class Task:
+    """One unit of work: ``analysis`` of ``controller`` on ``case``; ``extra`` keyword arguments for its
+    ``compute`` (the time responses get their wcperf task's worst-case δ)."""
+
     analysis: str
     case: str
     controller: str
@@ -319,10 +336,12 @@ class Task:
 
     @property
     def label(self) -> str:
+        """``"<analysis> <case>/<controller>"`` for progress lines."""
         return f"{self.analysis:<10} {self.case}/{self.controller}"
 
 
 def module(analysis: str):
+    """The module registered for ``analysis`` in :data:`ANALYSES` (imported on first use)."""
     return importlib.import_module(ANALYSES[analysis])
 
 
@@ -344,6 +363,7 @@ def run_task(task: Task, settings: Settings) -> dict:
 
 
 def _summary_line(res: dict) -> str:
+    """One result in a few words for the progress log (the error, the peak, or the module's ``line``)."""
     if "error" in res:
         return f"ERROR {res['error']}"
     if "upper" in res and isinstance(res.get("upper"), (int, float)):
@@ -377,12 +397,26 @@ def task_executor(address: str | None, workers: int = 2):
         yield client.get_executor()
 
 
+def forked_pool(workers: int) -> ProcessPoolExecutor:
+    """The study's process pool: ``workers`` forked processes (they start at once with everything this
+    process imported, one BLAS thread each as set at import). Use as ``with forked_pool(n) as pool:``; it
+    waits for its work and shuts down on exit. (:func:`mubounds.parallel.default_executor` is a different
+    thing: one long-lived pool on every core for mu_sweep's frequency chunks.)"""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
+
+
+def _pooled(parallel: str, workers: int, n: int) -> bool:
+    """Whether ``n`` jobs go to :func:`forked_pool`: ``parallel="jobs"``, more than one worker and more than
+    one job."""
+    return parallel == "jobs" and workers > 1 and n > 1
+
+
 def run_tasks(tasks: list[Task], settings: Settings, *, parallel: str = "jobs", workers: int = 2,
               followup=None, executor: Executor | None = None, progress=None) -> dict:
     """Run ``tasks``; returns ``{(analysis, case, controller): result}``.
 
     ``executor``: any ``concurrent.futures.Executor`` (e.g. a Dask cluster's, :func:`task_executor`) runs
-    the tasks, biggest first; otherwise ``parallel="jobs"``: a process pool (fork) of ``workers``;
+    the tasks, biggest first; otherwise ``parallel="jobs"``: :func:`forked_pool` of ``workers``;
     ``"sweep"``/``"serial"``: one after another in this process (``settings.sweep_executor`` says whether
     each mu_sweep uses its own pool). ``followup(task, result) -> list[Task]`` may add tasks when one
     finishes (the time responses wait for the worst-case perturbation of their wcperf task).
@@ -418,9 +452,8 @@ def run_tasks(tasks: list[Task], settings: Settings, *, parallel: str = "jobs", 
     if executor is not None:
         on_pool(executor, type(executor).__name__)
         parallel = type(executor).__name__
-    elif parallel == "jobs" and workers > 1 and len(pending) > 1:
-        ctx = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    elif _pooled(parallel, workers, len(pending)):
+        with forked_pool(workers) as pool:
             on_pool(pool, f"{workers} worker processes")
     else:
         queue = list(pending)
@@ -433,12 +466,11 @@ def run_tasks(tasks: list[Task], settings: Settings, *, parallel: str = "jobs", 
 
 
 def parallel_calls(calls, *, parallel: str = "jobs", workers: int = 2) -> list:
-    """Run ``[(fn, args), ...]`` (top-level functions) on a forked pool for ``parallel="jobs"``, else in
+    """Run ``[(fn, args), ...]`` (top-level functions) on :func:`forked_pool` for ``parallel="jobs"``, else in
     order; returns their results in order (used for the figures, which take ~1 s each)."""
-    if parallel == "jobs" and workers > 1 and len(calls) > 1:
-        import matplotlib.pyplot  # noqa: F401  (imported once, before the fork)
-        ctx = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    if _pooled(parallel, workers, len(calls)):
+        importlib.import_module("matplotlib.pyplot")  # imported once, before the fork
+        with forked_pool(workers) as pool:
             futs = [pool.submit(fn, *args) for fn, args in calls]
             return [f.result() for f in futs]
     return [fn(*args) for fn, args in calls]
@@ -477,6 +509,7 @@ def by_case(results: dict, analysis: str) -> dict:
 
 
 def controller_order(names) -> list[str]:
+    """``names`` in the study's controller order (:data:`ALL_CONTROLLERS`, unknown names last)."""
     return sorted(names, key=lambda n: ALL_CONTROLLERS.index(n) if n in ALL_CONTROLLERS else 99)
 
 
@@ -528,6 +561,8 @@ def step_followup(task, res) -> list:
 
 
 def report_errors(results: dict) -> list[str]:
+    """Log every failed task of ``results`` (its traceback too with ``EXPERIMENTS_DEBUG`` set); returns the
+    ``"<analysis>/<case>/<controller>: <error>"`` lines."""
     errs = []
     for key, r in results.items():
         if "error" in r:
@@ -536,9 +571,3 @@ def report_errors(results: dict) -> list[str]:
             if os.environ.get("EXPERIMENTS_DEBUG"):
                 print(r.get("traceback", ""), file=sys.stderr)
     return errs
-
-
-def case_dir(out: Path, case: str) -> Path:
-    d = Path(out) / case
-    d.mkdir(parents=True, exist_ok=True)
-    return d

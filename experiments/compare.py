@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import platform
 import time
 from pathlib import Path
@@ -36,10 +35,10 @@ from pathlib import Path
 from shuttle.provenance import provenance
 
 from . import figures, pdf
-from .common import (CASE_NAMES, MU_ANALYSES, RESYNTH, RESYNTH_ANALYSES, T0, Task, add_common_arguments,
-                     available_controllers, by_case, controller_order, finite, log, num,
-                     parallel_calls, plan, report_errors, run_tasks, settings_from_args, step_followup, task_executor,
-                     write_json, write_outputs)
+from .common import (MU_ANALYSES, RESYNTH, RESYNTH_ANALYSES, T0, Task, add_common_arguments, available_controllers,
+                     by_case, log, parallel_calls, plan, report_errors, run_tasks, settings_from_args, step_followup,
+                     task_executor, write_outputs)
+from .store import check_summary, controllers_in, load, summary, write_json
 from .findings import findings
 from .metrics import REF, compare as compare_metrics
 from .progress import TaskBar, setup_logging
@@ -47,96 +46,6 @@ from .reproducibility import controller_drift, reproducibility, rounding_sensiti
 from .study_tables import overview_markdown, write_csv
 
 ALL_ANALYSES = ("np", "rs_complex", "rs_real", "rp", "wcperf", "step")
-
-
-# --------------------------------------------------------------------------------------------------
-# loading
-
-def load(out: Path, cases) -> dict:
-    """``data[case][analysis][controller]`` from ``DIR/<case>/<analysis>.json``."""
-    data: dict = {}
-    for c in cases:
-        for a in ALL_ANALYSES:
-            p = Path(out) / c / f"{a}.json"
-            if p.is_file():
-                data.setdefault(c, {})[a] = json.loads(p.read_text())["controllers"]
-    return data
-
-
-def controllers_in(data: dict) -> list[str]:
-    names = set()
-    for per in data.values():
-        for res in per.values():
-            names.update(res)
-    return controller_order(names)
-
-
-# --------------------------------------------------------------------------------------------------
-# summary.json
-
-def summary(data: dict, settings: dict, run: dict) -> dict:
-    cases = {}
-    for c in CASE_NAMES:
-        if c not in data:
-            continue
-        ctrls: dict = {}
-        for a in MU_ANALYSES:
-            for n, r in data[c].get(a, {}).items():
-                ctrls.setdefault(n, {})[a] = {"upper": finite(num(r["upper"])), "lower": finite(num(r["lower"]), 0.0),
-                                              "omega": finite(num(r["omega"]), 0.0)}
-                if "certified" in r:  # valid for every ω in [0, ∞] (mubounds.mu_peak)
-                    ctrls[n][a]["certified_upper"] = finite(num(r["certified"]["upper"]))
-                    ctrls[n][a]["certified_complete"] = bool(r["certified"]["complete"])
-                if "bnb" in r:  # branch and bound at the peak (experiments.mu_analysis.bnb_peak)
-                    b = r["bnb"]
-                    ctrls[n][a].update(bnb_upper=finite(num(b["upper"])), bnb_lower=finite(num(b["lower"]), 0.0),
-                                       gap=finite(num(b["gap"])), gap_before=finite(num(b["gap_before"])),
-                                       bnb_status=b["status"], bnb_verified=bool(b["verified"]))
-        entry = {"controllers": {n: ctrls[n] for n in controller_order(ctrls)}}
-        wc = data[c].get("wcperf", {})
-        if wc:
-            entry["wcperf"] = {n: {"alpha": r["alpha"], "upper": r["upper"], "lower": r["lower"],
-                                   "at": r["at"], "destabilised_from_alpha": r.get("destabilised_from_alpha"),
-                                   "worst_delta": r["worst_delta"],
-                                   **({"gap": r["gap"], "bnb": r.get("bnb", {})} if "gap" in r else {})}
-                               for n, r in wc.items()}
-        st = data[c].get("step", {})
-        if st:
-            entry["step"] = {n: {"delta_source": r["delta_source"], "delta": r["delta"],
-                                 "perturbed_stable": r["perturbed_stable"],
-                                 "nominal": r["nominal"]["metrics"], "perturbed": r["perturbed"]["metrics"]}
-                             for n, r in st.items()}
-        gam = {}
-        for a in MU_ANALYSES:
-            for n, r in data[c].get(a, {}).items():
-                info = r.get("controller_info") or {}
-                if "gamma" in info:
-                    gam[n] = info["gamma"]
-        if gam:
-            entry["gamma"] = gam
-        rs = data[c].get("rs_real", {})
-        if rs:
-            entry["rs_real_dc"] = {n: {"upper": r["dc_upper"], "lower": r["dc_lower"],
-                                       "sweep_peak": r["sweep_peak"], "sweep_peak_omega": r["sweep_peak_omega"]}
-                                   for n, r in rs.items()}
-        cases[c] = entry
-    return {"cases": cases, "settings": settings, "run": run}
-
-
-def check_summary(s: dict) -> list[str]:
-    """Problems with the promised shape of summary.json (empty list: fine)."""
-    bad = []
-    for c, e in s.get("cases", {}).items():
-        for n, per in e.get("controllers", {}).items():
-            for a in MU_ANALYSES:
-                v = per.get(a)
-                if not isinstance(v, dict):
-                    bad.append(f"{c}/{n}/{a} missing")
-                    continue
-                for k in ("upper", "lower", "omega"):
-                    if not (isinstance(v.get(k), float) and math.isfinite(v[k])):
-                        bad.append(f"{c}/{n}/{a}/{k} = {v.get(k)!r}")
-    return bad
 
 
 # --------------------------------------------------------------------------------------------------

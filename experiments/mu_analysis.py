@@ -10,20 +10,30 @@ refinement) plus an evaluation at ω = 0 (the DC matrix): a real pole crossing a
 exactly there, below any log grid. The reported peak is the larger of the sweep peak and the DC value.
 
 The real RS sweep evaluates every grid point at full accuracy (``grid_steps=None``, :data:`SWEEP_OPTIONS`).
+
+:class:`FrequencyAnalysis` makes any of the four a runnable analysis (``compute``, ``write_case``, ``main``);
+the modules :mod:`experiments.nominal_performance`, :mod:`experiments.robust_stability_complex`,
+:mod:`experiments.robust_stability_real` and :mod:`experiments.robust_performance` are one instance each.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from shuttle import BLK_PERF as NP_BLOCK  # σ̄ of the 9×6 performance channel as μ of one full block
 
-from . import plots
-from .common import (BLK_RP, BLK_RS_COMPLEX, BLK_RS_REAL, Settings, case_dir, closed_loop, controller,
-                     controller_order, write_json)
+from . import plots, store
+from .common import (BLK_RP, BLK_RS_COMPLEX, BLK_RS_REAL, MU_ANALYSES, Settings, analysis_main, closed_loop,
+                     controller, controller_order)
+
+__all__ = ["FrequencyAnalysis", "BLOCKS", "SWEEP_OPTIONS", "BNB_ANALYSES", "BNB_OPTIONS", "BNB_BUDGET",
+           "analysed_system", "certified_peak", "sigma_perf", "compute_np", "compute_mu", "bnb_peak", "plot_case"]
 
 BLOCKS = {"rs_complex": BLK_RS_COMPLEX, "rs_real": BLK_RS_REAL, "rp": BLK_RP}
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -57,6 +67,7 @@ def certified_peak(sys, blk) -> dict:
 
 
 def sigma_perf(cl, w) -> np.ndarray:
+    """σ̄ of the closed loop's 9×6 performance channel at the frequencies ``w`` (rad/s; 0 allowed)."""
     from mubounds import frequency_response
     H = frequency_response(cl, np.atleast_1d(np.asarray(w, float)))
     from shuttle import CL_PERF_IN, CL_PERF_OUT
@@ -222,9 +233,42 @@ def plot_case(kind: str, case: str, results: dict, path: Path) -> Path:
     return plots.save(fig, path)
 
 
-def write_case(kind: str, case: str, results: dict, out: Path, settings: Settings) -> list[Path]:
-    d = case_dir(out, case)
-    js = write_json(d / f"{kind}.json", {"analysis": kind, "case": case, "settings": settings.as_dict(),
-                                         "controllers": {n: results[n] for n in controller_order(results)}})
-    png = plot_case(kind, case, results, d / f"{kind}.png")
-    return [js, png]
+# --------------------------------------------------------------------------------------------------
+# the four tests as runnable analyses
+
+@dataclass(frozen=True)
+class FrequencyAnalysis:
+    """One frequency-domain test of the study as a runnable analysis (the contract of
+    :data:`experiments.common.ANALYSES`): ``key`` (``np``, ``rs_complex``, ``rs_real`` or ``rp``), ``title``
+    (the command line's description) and ``computation(case, controller, settings) -> dict``
+    (:func:`compute_np`, or :func:`compute_mu` with the key: :meth:`of`)."""
+
+    key: str
+    title: str
+    computation: Callable[[str, str, Settings], dict]
+
+    def __post_init__(self):
+        if self.key not in MU_ANALYSES:
+            raise ValueError(f"unknown frequency-domain test {self.key!r}; choose from {', '.join(MU_ANALYSES)}")
+
+    @classmethod
+    def of(cls, key: str, title: str) -> FrequencyAnalysis:
+        """The analysis ``key`` with its computation: :func:`compute_np` for ``np``, :func:`compute_mu`
+        for the μ tests."""
+        return cls(key, title, compute_np if key == "np" else functools.partial(compute_mu, key))
+
+    def compute(self, case: str, controller: str, settings: Settings) -> dict:
+        """The result for ``controller`` on ``case`` (a task of :func:`experiments.common.run_task`)."""
+        return self.computation(case, controller, settings)
+
+    def write_case(self, case: str, results: dict, out: Path, settings: Settings) -> list[Path]:
+        """``out/<case>/<key>.json`` (:func:`experiments.store.write_results`) and ``out/<case>/<key>.png``
+        (:func:`plot_case`) from ``{controller: result}``; returns both paths."""
+        js = store.write_results(out, case, self.key, results, settings)
+        png = plot_case(self.key, case, results, store.case_dir(out, case) / f"{self.key}.png")
+        return [js, png]
+
+    def main(self, argv=None) -> int:
+        """``python -m <module> --out DIR …``: this test for every case and controller
+        (:func:`experiments.common.analysis_main`)."""
+        return analysis_main(self.key, argv, description=self.title)

@@ -20,8 +20,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.lines import Line2D
 
-from . import plots
-from .common import Settings, analysis_main, case_dir, closed_loop, controller, controller_order, write_json
+from . import plots, store
+from .common import WCPERF_LEVELS, Settings, analysis_main, closed_loop, controller, controller_order, num
+
+__all__ = ["KEY", "BNB", "at_alpha", "compute", "plot_case", "write_case"]
 
 KEY = "wcperf"
 #: branch and bound of every α > 0 (mubounds.wcperf.worst_case_performance's tighten options)
@@ -34,7 +36,6 @@ def at_alpha(res: dict, alpha: float) -> dict:
     if al.size == 0:
         return {"alpha": alpha, "upper": math.nan, "lower": math.nan}
     j = int(np.argmin(np.abs(al - alpha)))
-    from .common import num
     gap = res.get("gap")
     out = {"alpha": float(al[j]), "upper": num(res["upper"][j]), "lower": num(res["lower"][j])}
     if gap is not None:
@@ -43,6 +44,9 @@ def at_alpha(res: dict, alpha: float) -> dict:
 
 
 def compute(case, name, settings: Settings) -> dict:
+    """wcperf of controller ``name`` on ``case``: the bounds per α (every α > 0 tightened by branch and
+    bound, :data:`BNB`), the worst-case δ, where the loop is first destabilised or uncertified, and the
+    bounds at :data:`experiments.common.WCPERF_LEVELS` (``at``)."""
     from mubounds.wcperf import worst_case_performance
 
     t0 = time.perf_counter()
@@ -63,7 +67,7 @@ def compute(case, name, settings: Settings) -> dict:
            "bnb_options": dict(BNB), "certificates_verified": bool(wc.verify()),
            "bnb": {f"{a:g}": {"status": r.status.name, "nodes": r.nodes, "seconds": r.elapsed, "gap": r.gap,
                               "lower": r.lower, "upper": r.upper} for a, r in wc.tightened.items()}}
-    out["at"] = {f"{a:g}": at_alpha(out, a) for a in (0.5, 1.0)}
+    out["at"] = {f"{a:g}": at_alpha(out, a) for a in WCPERF_LEVELS}
     a1 = out["at"]["1"]
     out["line"] = (f"wc(0.5) ≤ {out['at']['0.5']['upper']:.4g}, wc({a1['alpha']:g}) in "
                    f"[{a1['lower']:.4g}, {a1['upper']:.4g}] (gap {100 * a1['gap']:.2g}%)")
@@ -95,10 +99,10 @@ def plot_case(case: str, results: dict, path: Path) -> Path:
 
 
 def write_case(case, results, out, settings):
-    d = case_dir(out, case)
-    js = write_json(d / f"{KEY}.json", {"analysis": KEY, "case": case, "settings": settings.as_dict(),
-                                        "controllers": {n: results[n] for n in controller_order(results)}})
-    return [js, plot_case(case, results, d / f"{KEY}.png")]
+    """``out/<case>/wcperf.json`` (:func:`experiments.store.write_results`) and ``out/<case>/wcperf.png``
+    from ``{controller: result}``; returns both paths."""
+    js = store.write_results(out, case, KEY, results, settings)
+    return [js, plot_case(case, results, store.case_dir(out, case) / f"{KEY}.png")]
 
 
 if __name__ == "__main__":

@@ -2,24 +2,19 @@
 
 ``python -m experiments.robust_stability_real --out DIR --points N --cases original,no_delay,...`` writes
 ``DIR/<case>/rs_real.json`` and ``DIR/<case>/rs_real.png`` for k_h, k_x, k_mu (those stored) and k_h_resynth
-(k_h re-synthesised on each case). Computation: :mod:`experiments.mu_analysis`.
+(k_h re-synthesised on each case). Computation: :mod:`experiments.mu_analysis`; this module is one
+:class:`experiments.mu_analysis.FrequencyAnalysis`.
 """
 
 from __future__ import annotations
 
-from . import mu_analysis
-from .common import analysis_main
+from .mu_analysis import FrequencyAnalysis
+
+__all__ = ["ANALYSIS", "KEY", "compute", "write_case"]
 
 KEY = "rs_real"
-
-
-def compute(case, controller, settings):
-    return mu_analysis.compute_mu(KEY, case, controller, settings)
-
-
-def write_case(case, results, out, settings):
-    return mu_analysis.write_case(KEY, case, results, out, settings)
-
+ANALYSIS = FrequencyAnalysis.of(KEY, __doc__.split("\n")[0])
+compute, write_case = ANALYSIS.compute, ANALYSIS.write_case
 
 if __name__ == "__main__":
-    raise SystemExit(analysis_main(KEY, description=__doc__.split("\n")[0]))
+    raise SystemExit(ANALYSIS.main())

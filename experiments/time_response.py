@@ -20,9 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots
-from .common import (Settings, analysis_main, case_dir, closed_loop, controller, controller_order,
-                     perturbed_stable, write_json)
+from . import plots, store
+from .common import Settings, analysis_main, closed_loop, controller, controller_order, perturbed_stable
+
+__all__ = ["KEY", "SIGNALS", "PLOTTED", "JSON_DECIMATE", "choose_delta", "compute", "plot_controller",
+           "write_case"]
 
 KEY = "step"
 SIGNALS = ("phi", "ny", "turn_err", "bank_err", "theta_ele_dot", "theta_rud_dot",
@@ -56,6 +58,9 @@ def choose_delta(cl, wcperf: dict | None):
 
 
 def compute(case, name, settings: Settings, wcperf=None) -> dict:
+    """Nominal and perturbed step responses of controller ``name`` on ``case`` (δ from
+    :func:`choose_delta` with the wcperf task's ``{"worst_delta", "alpha_max"}``): metrics (with the RMS
+    surface rates and accelerations) and the sampled :data:`SIGNALS`."""
     from shuttle.simulation import step_metrics, step_response
 
     t0 = time.perf_counter()
@@ -84,6 +89,7 @@ def compute(case, name, settings: Settings, wcperf=None) -> dict:
 
 
 def _decimated(res: dict) -> dict:
+    """``res`` with its time series kept at every :data:`JSON_DECIMATE`-th sample (for the JSON file)."""
     r = dict(res)
     for label in ("nominal", "perturbed"):
         if label in r:
@@ -117,10 +123,10 @@ def plot_controller(case: str, name: str, res: dict, path: Path) -> Path:
 
 
 def write_case(case, results, out, settings):
-    d = case_dir(out, case)
-    paths = [write_json(d / f"{KEY}.json", {"analysis": KEY, "case": case, "settings": settings.as_dict(),
-                                            "controllers": {n: _decimated(results[n])
-                                                            for n in controller_order(results)}})]
+    """``out/<case>/step.json`` (the series decimated, :func:`experiments.store.write_results`) and
+    ``out/<case>/time_response_<controller>.png`` per controller; returns the paths."""
+    d = store.case_dir(out, case)
+    paths = [store.write_results(out, case, KEY, {n: _decimated(r) for n, r in results.items()}, settings)]
     for name in controller_order(results):
         paths.append(plot_controller(case, name, results[name], d / f"time_response_{name}.png"))
     return paths
