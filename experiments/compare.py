@@ -112,7 +112,6 @@ def finish(out: Path, cases, run_info: dict, *, parallel: str = "jobs", workers:
     overlays = {k: p.name for k, p in zip(keys, parallel_calls(calls, parallel=parallel, workers=workers)) if p}
     log(f"cross-case figures: {', '.join(overlays.values())}")
     figs = figures.report_figures(data, out)
-    log(f"report figures: {', '.join(figs.values()) or 'none'}")
     F = findings(data, cmp, names)
     settings = run_info.get("settings") or {}
     run_info = dict(run_info)

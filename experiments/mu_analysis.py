@@ -156,11 +156,12 @@ def compute_mu(kind: str, case: str, name: str, settings: Settings) -> dict:
 
 #: the analyses whose peak is tightened by branch and bound on the real parameters
 BNB_ANALYSES = ("rs_real", "rp")
-#: requested gap; per grid point: leaf problems and seconds; per analysis: seconds (points not reached keep
-#: their sweep bound, and the gap achieved is what is reported)
-BNB_OPTIONS = {"rtol": 0.01, "max_nodes": 300, "time_limit": 4.0, "time_budget": 15.0}
+#: requested gap; leaf problems per grid point and per analysis (points not reached keep their sweep bound,
+#: and the gap achieved is what is reported). Budgets in nodes, not seconds: the study's numbers must not
+#: depend on the machine's load (docs/decisions/0015)
+BNB_OPTIONS = {"rtol": 0.01, "max_nodes": 300, "time_limit": None, "node_budget": 400}
 #: per-analysis overrides: the real RS peaks are flat over many grid points (each needs its own proof)
-BNB_BUDGET = {"rs_real": {"time_budget": 30.0}}
+BNB_BUDGET = {"rs_real": {"node_budget": 700}}
 
 
 def bnb_peak(sys, blk, sw, out: dict, options: dict = BNB_OPTIONS) -> dict:

@@ -180,3 +180,26 @@ def test_bnb_at_peak_takes_extra_points_known_lower_bounds_and_a_budget():
     # no time: nothing branched, the sweep's (and the extra point's) bounds come back unchanged
     none = bnb_at_peak(G, blk, sw, rtol=0.01, time_budget=0.0, extra={0.0: dc_up})
     assert not none.points and none.upper == max(sw.peak, dc_up, float(np.max(sw.upper)))
+
+
+def test_bnb_at_peak_node_budget_is_shared_and_deterministic():
+    """A node budget caps the leaf problems of the whole call, and the result repeats exactly (a time budget
+    would depend on the machine's load)."""
+    import control
+    from mubounds import mu_sweep
+    from mubounds.bnb import bnb_at_peak
+    rng = np.random.default_rng(4)
+    A = np.array([[-0.3, 2.0, 0.0], [-2.0, -0.3, 0.5], [0.0, -0.5, -1.0]])
+    G = control.ss(A, rng.standard_normal((3, 2)), rng.standard_normal((2, 3)), 0.2 * rng.standard_normal((2, 2)))
+    blk = [[-1, 0]] * 2
+    sw = mu_sweep(G, blk, np.logspace(-1, 1, 30), executor="serial")
+    full = bnb_at_peak(G, blk, sw, rtol=1e-4, max_nodes=200, time_limit=None)
+    used = sum(r.nodes for r in full.points.values())
+    budget = max(1, used // 3)
+    a = bnb_at_peak(G, blk, sw, rtol=1e-4, max_nodes=200, time_limit=None, node_budget=budget)
+    b = bnb_at_peak(G, blk, sw, rtol=1e-4, max_nodes=200, time_limit=None, node_budget=budget)
+    assert sum(r.nodes for r in a.points.values()) <= budget < used
+    assert (a.upper, a.lower, sorted(a.points)) == (b.upper, b.lower, sorted(b.points))
+    assert a.verify() and full.upper <= a.upper * (1 + 1e-12) and a.lower <= full.upper * (1 + 1e-12)
+    with pytest.raises(Exception, match="node_budget"):
+        bnb_at_peak(G, blk, sw, node_budget=0)

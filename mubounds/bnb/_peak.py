@@ -17,6 +17,7 @@ import numpy as np
 
 from ..frequency import frequency_response
 from ..structure import as_structure
+from ..validation import check_positive_int
 from ._search import mu_bnb
 
 log = logging.getLogger(__name__)
@@ -40,12 +41,15 @@ class PeakBnb:
 
 
 def bnb_at_peak(sys, blk, sweep, *, rtol: float = 0.01, max_points: int | None = None,
-                extra: dict | None = None, known_lower=None, time_budget: float | None = None, **options) -> PeakBnb:
+                extra: dict | None = None, known_lower=None, time_budget: float | None = None,
+                node_budget: int | None = None, **options) -> PeakBnb:
     """Tighten a :class:`~mubounds.sweep.SweepResult`'s peak by branch and bound (``options`` go to
     :func:`mu_bnb`, e.g. ``max_nodes``, ``time_limit`` per point). ``extra``: more frequencies with a
     certified upper bound each, ``{ω: upper}`` (e.g. ``{0.0: μ bound of the DC matrix}``), treated like grid
     points; ``known_lower``: a checked lower bound found elsewhere, ``(value, ω)``; ``time_budget``: seconds for
-    the whole call (no new point is started after it; each point keeps its own ``time_limit``)."""
+    the whole call (no new point is started after it; each point keeps its own ``time_limit``);
+    ``node_budget``: leaf problems for the whole call (each point gets at most what is left of it) — unlike
+    a time budget, the result does not depend on the machine's speed or load."""
     t0 = time.perf_counter()
     s = as_structure(blk)
     lower, lower_w = float(sweep.peak_lower), float(sweep.peak_lower_omega)
@@ -56,6 +60,9 @@ def bnb_at_peak(sys, blk, sweep, *, rtol: float = 0.01, max_points: int | None =
     uppers = np.r_[np.asarray(sweep.upper, float), float(sweep.peak), list(extra.values())]
     order = np.argsort(-uppers, kind="stable")
     done: dict = {}
+    if node_budget is not None:
+        node_budget = check_positive_int(node_budget, "node_budget")
+    nodes = 0
     for j in order:
         goal = lower * (1 + 0.95 * rtol)
         if uppers[j] <= goal or (max_points is not None and len(done) >= max_points):
@@ -65,7 +72,13 @@ def bnb_at_peak(sys, blk, sweep, *, rtol: float = 0.01, max_points: int | None =
         w = float(omegas[j])
         if w in done:
             continue
-        r = mu_bnb(frequency_response(sys, [w])[0], s, rtol=rtol, goal=goal if lower > 0 else None, **options)
+        opts = dict(options)
+        if node_budget is not None:
+            if nodes >= node_budget:
+                break
+            opts["max_nodes"] = min(opts.get("max_nodes", node_budget), node_budget - nodes)
+        r = mu_bnb(frequency_response(sys, [w])[0], s, rtol=rtol, goal=goal if lower > 0 else None, **opts)
+        nodes += r.nodes
         done[w] = r
         uppers[j] = min(uppers[j], r.upper)
         if r.lower > lower:
