@@ -1,6 +1,5 @@
 # Two entry points for a fresh machine: `make study` and `make test`.
-# One BLAS thread per process: with the other core busy, threaded OpenBLAS makes the tiny
-# complex products of a mu computation hundreds of times slower; we parallelise over processes.
+# One BLAS thread per process, parallelism over processes: docs/decisions/0002.
 export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1

@@ -7,7 +7,7 @@ always-valid bound
 .. math::  \mu_\Delta(M) \le \bar\sigma(D_z M D_w^{-1}),
 
 recomputed from ``M`` itself. Real blocks are treated as complex (``G = 0``), so the bound holds for any
-structure. Both cost a few hundred microseconds and are the baseline the LMI bounds are measured against.
+structure. Both are cheap and are the baseline the LMI bounds are measured against (docs/decisions/0014).
 """
 
 from __future__ import annotations

@@ -139,7 +139,7 @@ def well_scaled(M: np.ndarray, sc: Scalings) -> tuple[np.ndarray, Scalings, floa
     r"""``(M̂, ŝ, f)`` with ``M = f M̂`` and ``(P_z, P_w, G) = q (P̂_z, P̂_w, f Ĝ)``, ``f`` and ``q`` powers of two
     bringing the largest entries of M and P near one. The LMI is homogeneous (``β(M; P, G) = f β(M̂; P̂, Ĝ)``)
     and the divisions are exact, so a test on ``(M̂, ŝ)`` is the test on ``(M, sc)`` without the under- or
-    overflow that ``Mᴴ P M`` meets for entries far from one (1e-200 gave a bound 0 that verified)."""
+    overflow that ``Mᴴ P M`` meets for entries far from one (docs/decisions/0007)."""
     f = power_of_two_near(float(np.max(np.abs(M), initial=0.0)))
     q = power_of_two_near(max(float(np.max(np.abs(sc.pz), initial=0.0)), float(np.max(np.abs(sc.pw), initial=0.0))))
     return M / f, Scalings(sc.pz / q, sc.pw / q, None if sc.g is None else sc.g / (q * f)), f

@@ -28,9 +28,8 @@ from .certificate import power_of_two_near
 from .structure import BlockStructure
 
 # Largest relative G-orthogonality residual accepted, after the projection of :func:`dual_value`: rounding
-# level. Any c_k ≠ 0 lets an unbounded g_k push β lower (M = 1 + 1e-9j with one real block: optimum 0, and a
-# residual of 1e-9 had been accepted as a certificate of 1.0); W is then exactly G-orthogonal for a matrix
-# within about this relative distance of M.
+# level. Any c_k ≠ 0 lets an unbounded g_k push β lower (docs/decisions/0007); W is then exactly
+# G-orthogonal for a matrix within about this relative distance of M.
 G_RESIDUAL_MAX = 1e-12
 
 
@@ -127,8 +126,7 @@ def dual_value(M: np.ndarray, s: BlockStructure, W: np.ndarray, rank: int | None
             # ⟨j(Mᴴ E − Eᴴ M), W⟩ = −2 Im((M W)_{z,w}) for E the unit matrix at (z, w)
             c = -2.0 * float(np.imag(Mt[zi] @ Wt[:, wi]))
             res = max(res, abs(c) / max(2.0 * np.sqrt(max(z[i] * w[i], 0.0)), 1e-300))
-    # Every block with w_i > 0 counts: dropping a small one (as a relative threshold did) assumes its
-    # z_i ≥ β² w_i unchecked, and with badly scaled blocks that claimed optimality 5× above the optimum.
+    # Every block with w_i > 0 counts: dropping a small one assumes z_i ≥ β² w_i unchecked: docs/decisions/0007
     act = w > 0
     if not np.any(act):
         return None

@@ -1,9 +1,8 @@
 """Running frequency points in parallel: contiguous chunks on any ``concurrent.futures.Executor``.
 
 Each chunk is a contiguous run of frequencies, so warm starts from the neighbouring point still work inside
-it. The default pool uses processes (one BLAS thread each): with the other core busy, threaded OpenBLAS
-makes the tiny complex products of a μ computation hundreds of times slower, and the GIL would serialise
-threads anyway.
+it. The default pool uses processes, one BLAS thread each (threaded BLAS on tiny matrices and the GIL:
+docs/decisions/0002).
 """
 
 from __future__ import annotations

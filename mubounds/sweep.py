@@ -167,8 +167,7 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
     lower_options = check_options(lower_options, _keywords(mu_lower) - {"seed", "target", "warm_start"}, "lower_options")
     full_opts = dict(method=method, **upper_options)
     uopts = dict(full_opts)
-    # The structured solver's full solve is cheap enough for every grid point (after two steps it was 0.4%
-    # above the optimum on the shuttle RP curve, which moved the reported peak).
+    # every grid point at full accuracy with the structured solver (docs/decisions/0006)
     if grid_steps is not None and method == "lmi" and full_opts.get("backend", "structured") != "structured":
         uopts["max_steps"] = min(int(grid_steps), uopts.get("max_steps", 30))
     lopts = dict(seed=seed, **lower_options) if lower else None

@@ -24,7 +24,7 @@ from ._power import power_batch, random_starts, start_rounds, warm_start
 from ._result import LowerPoint, _better, _zero
 
 _STACK_RESTORE = 3       # mixed: candidate eigenvalues made exact per point (the warm one first)
-_STACK_ASCENT = 2        # mixed: distinct exact points improved by the ascent (one lost 0.1% at 1/5 of the shuttle sweep)
+_STACK_ASCENT = 2        # mixed: distinct exact points improved by the ascent (docs/decisions/0012)
 
 
 def lower_bound_stack(M: np.ndarray, s: BlockStructure, *, rng: np.random.Generator, restarts: int = 4,

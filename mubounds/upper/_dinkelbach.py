@@ -25,7 +25,7 @@ from ._sdp import SdpFailure, solve_step
 
 __all__ = ["LmiOutcome", "dinkelbach"]
 
-# Box of each step (whitened): a step moves each scaling by at most this factor.
+# Box of each step (whitened): a step moves each scaling by at most this factor (docs/decisions/0003).
 BOX = 10.0
 # Box of the whitened g's: at least G_MAX, and twice the current largest |g|.
 G_MAX = 10.0

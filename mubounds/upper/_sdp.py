@@ -10,11 +10,11 @@ current bound ``β_k`` (so the current generalised eigenvalue is 1), the step is
     |\hat g| \le g_{\max},
 
 with ``Σ x_k F̂_k = M̂ᴴ P̃_z M̂ + j(M̂ᴴ Ĝ − Ĝᴴ M̂) − P̃_w`` (see :mod:`._lmi_model`). ``λ* < 0`` means the
-new scalings certify a bound below ``β_k``. The box ``c`` keeps each step well conditioned (an unboxed step
-can drive a real block's d to 1e-7 and break the next SDP) and, since ``P̃ ⪯ c I``, guarantees the new bound
-``β² ≤ β_k²(1 + λ*/c)``. The equality fixes the scale of the homogeneous scalings: with ``Z`` the previous
-step's multiplier (``Z = I`` at the first step, i.e. ``tr P̃_w = m``) it is the pencil problem's own
-optimality condition, so the step does not spend its box on a common factor.
+new scalings certify a bound below ``β_k``. The box ``c`` keeps each step well conditioned
+(docs/decisions/0003) and, since ``P̃ ⪯ c I``, guarantees the new bound ``β² ≤ β_k²(1 + λ*/c)``. The
+equality fixes the scale of the homogeneous scalings: with ``Z`` the previous step's multiplier (``Z = I``
+at the first step, i.e. ``tr P̃_w = m``) it is the pencil problem's own optimality condition, so the step
+does not spend its box on a common factor.
 
 Backends: ``"clarabel"`` assembles Clarabel's conic form directly (fastest); ``"cvxpy"`` is the same problem
 modelled once in cvxpy with Parameters (compiled once per structure, re-solved with new data), the
@@ -136,19 +136,16 @@ def _clarabel_settings(tol: float, time_limit: float = np.inf):
     st.tol_feas = tol
     st.presolve_enable = False
     st.chordal_decomposition_enable = False
-    # The step is already posed in coordinates scaled by the current D (unit generalised eigenvalue);
-    # Clarabel's own equilibration then only hurts: on the shuttle it scaled 1e-29-sized entries and
-    # ended every first step with NumericalError.
+    # the step is already scaled by the current D: Clarabel's equilibration only hurts (docs/decisions/0004)
     st.equilibrate_enable = False
     st.max_iter = 200
     if np.isfinite(time_limit):
         st.time_limit = max(float(time_limit), 1e-3)  # the caller's deadline: a large SDP step can take seconds
-    # The LMI's PSD cone puts a dense svec-sized block into the KKT system; faer's supernodal LDL factors it
-    # with dense kernels, 2.2x faster per step than the default QDLDL on the shuttle's 30x30 real LMI.
+    # the PSD cone's dense KKT block suits faer's supernodal LDL (docs/decisions/0004)
     if hasattr(st, "direct_solve_method"):
         st.direct_solve_method = "faer"
     if hasattr(st, "max_threads"):
-        st.max_threads = 1  # parallelism comes from processes over frequency points
+        st.max_threads = 1  # parallelism comes from processes over frequency points (docs/decisions/0002)
     return st
 
 

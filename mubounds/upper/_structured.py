@@ -43,7 +43,7 @@ from ..structure import BlockStructure
 __all__ = ["Status", "StructuredOutcome", "supports", "solve_stack"]
 
 # Box of each step in whitened coordinates: a step moves each p_i by at most this factor (d_i by its root);
-# 100 stalled 0.9% above the optimum on real robust-stability points (docs/decisions/0001).
+# 10, not 100: a wider box stalls above the optimum (docs/decisions/0003).
 P_BOX = 10.0
 # Box of the g's of a step (whitened): at least G_BOX, and at least G_GROW × the current |g|.
 G_BOX, G_GROW = 1e3, 10.0
@@ -108,8 +108,7 @@ class _Layout:
         self.nr = len(self.real)
         # Variables: the p's of all blocks but one, the g's, and t; the bound is homogeneous in the scalings,
         # so their scale is fixed by tr P̃_w = m: p_fix = (m − Σ_{i≠fix} r_i p_i)/r_fix (r_i = block i's
-        # columns of M). (Fixing p_fix = 1 instead made the steps shrink one block against all the others in
-        # a long linear phase: 6–7 steps on real robust-stability points instead of 5–6.)
+        # columns of M). Not p_fix = 1: that shrinks one block against all others (docs/decisions/0001).
         self.nf = n - 1
         self.r = self.wind.sum(axis=1)
         # the dependent block: the one with the fewest rows and columns (its terms join every free p's)
@@ -513,11 +512,11 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
         pen = _Pencil(Mh, lay, rfix, c0)
         A, h = _box(lay, gt, rfix, c0)
         # start t: λ_min(S) = t at the current point; near the optimum a small t starts the (perfectly
-        # centred) interior-point path at a small μ, which saves iterations
+        # centred) interior-point path at a small μ, which saves iterations (docs/decisions/0001)
         t0 = np.clip(10.0 * t_prev[idx], 1e-4, 1.0)[:, None]
         y0 = np.concatenate([np.ones((len(idx), lay.nf)), gt, t0], axis=1)
         # accuracy of the step SDP (the IPM also loosens it while the step promises much); a point whose
-        # last step found nothing to gain but no certificate either gets one step 100× tighter
+        # last step found nothing to gain but no certificate either gets one step 100× tighter (docs/decisions/0005)
         tol = np.where(retried[idx], 1e-4, 1e-2) * rtol
         y, Z, it, ok = _ipm(pen, A, h, y0, tol, t_end)
         iters[idx] += it
@@ -565,7 +564,7 @@ def solve_stack(Mn: np.ndarray, s: BlockStructure, d0: np.ndarray, g0: np.ndarra
             elif (t_star[j] > -rtol or v > 1.0 - 0.1 * rtol) and not retried[k]:
                 retried[k] = True  # the step predicts or achieves next to nothing: one more, tighter
             elif t_star[j] > -rtol or v > 1.0 - 0.1 * rtol:
-                # an optimum approached only as G → ∞ gains ever less per step (seen: 10 steps of < 1e-6)
+                # an optimum approached only as G → ∞ gains ever less per step: docs/decisions/0005
                 status[k], active[k] = Status.STALLED, False
     return [StructuredOutcome(d[k].copy(), g[k].copy(), float(beta[k]), best_w[k], float(best_dual[k]), status[k],
                               int(steps[k]), int(iters[k])) for k in range(K)]
