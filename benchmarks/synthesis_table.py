@@ -4,7 +4,7 @@
 
 For each stored controller and case: the whole-axis certified RP upper bound of the unscaled closed loop
 (:func:`mubounds.mu_peak`, ``[[-1, 0]] * 9 + [[6, 9]]``), its checked lower bound and where, the order and
-the seconds the certificate took (~5-30 s per controller and case).
+the seconds the certificate took (typical times: docs/decisions/0013).
 """
 
 from __future__ import annotations

@@ -9,8 +9,7 @@ the uncertainty blocks and, last, a full performance block). D-K alternates
   and ``D_R⁻¹ = diag(d_1⁻¹ I, …, d_n⁻¹ I, I_u)`` on the inputs (identity on the measurement and control
   channels, so the controller of the scaled plant is a controller of ``P``). The γ optimum is bracketed to
   ``gamma_tol`` (relative) and the controller is synthesised ``gamma_margin`` (1 %) above it: near-optimal
-  central controllers are numerically ill-conditioned (a very fast controller pole, Riccati condition
-  numbers ~1e-7).
+  central controllers are numerically ill-conditioned (docs/decisions/0008).
 * **D-step**: the complex μ upper bound :func:`~mubounds.upper.mu_upper` of the closed loop on a frequency
   grid gives per-block scalings ``d_i(ω)`` (``P = D²`` from the certificate), normalised by the last
   block's ``d`` (the performance block is the reference, d ≡ 1). Each ``d_i(ω)`` is fitted by a stable,

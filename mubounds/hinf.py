@@ -20,7 +20,7 @@ raise Riccati errors at feasible-looking γ in between. So a γ is *accepted* on
    ≤ (1 + ``rtol``)·γ, ``rtol`` = 1e-3.
 
 ``control.hinfsyn`` (``SB10AD``, γ-iteration inside SLICOT) is deliberately not used: on badly scaled
-plants it can report a γ far below the optimum with a numerically broken controller.
+plants it can report a γ far below the optimum with a numerically broken controller (docs/decisions/0008).
 
 Conditioning: before calling SLICOT the plant's states are balanced by a diagonal power-of-two similarity
 (Osborne iteration on ``[A B; C ·]``), and each control input / measurement is scaled so that its column of

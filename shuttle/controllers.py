@@ -16,8 +16,8 @@ Stored form: ``shuttle/data/<name>.npz`` with arrays ``A, B, C, D`` and ``meta``
 made, γ, case, date, library versions, channel names). Regenerate with::
 
     python -m shuttle.controllers --regenerate k_h
-    python -m shuttle.controllers --regenerate k_mu_complex   # complex D-K, ~8 min
-    python -m shuttle.controllers --regenerate k_mu           # mixed, from the stored k_mu_complex, ~15 min
+    python -m shuttle.controllers --regenerate k_mu_complex   # complex D-K (minutes: docs/decisions/0009)
+    python -m shuttle.controllers --regenerate k_mu           # mixed, from the stored k_mu_complex
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def design_k_h(case: "str | ActuatorCase" = "original", *, gmin: float = 0.0, gm
 
     ``plant`` replaces ``olic_h`` (same channels), e.g. a copy perturbed at the rounding level to see how far
     another LAPACK build would move k_h. Returns the :class:`~mubounds.hinf.HinfResult` (``.controller`` is
-    K, ``.gamma`` the smallest verified γ, at most ``tol`` above a rejected one). Takes well under a second.
+    K, ``.gamma`` the smallest verified γ, at most ``tol`` above a rejected one).
     """
     case = get_case(case)
     plant = hinf_plant(case) if plant is None else plant

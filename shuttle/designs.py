@@ -4,8 +4,8 @@ iteration) and ``k_x`` (the k_h/k_mu tradeoff).
 ``k_mu`` — mixed μ-synthesis (:func:`design_k_mu_mixed`): from ``k_mu_complex``, direct descent of the peak
 *mixed* μ upper bound (real aero parameters, ``RP_BLK``) over the 22-state controller's state-space entries
 (:func:`mubounds.synthesis.mixed_mu_descent`, stages :data:`MIXED_STAGES` on :data:`MIXED_OMEGA`); no D or G
-fits, the order stays 22. Certified (whole axis, :func:`mubounds.mu_peak`) RP upper bounds on the original
-case: k_mu_complex 1.0569 (lower 1.0183), k_mu see its ``meta["certified_RP_upper"]``.
+fits, the order stays 22. Its certified (whole axis, :func:`mubounds.mu_peak`) RP upper bound on the
+original case is ``meta["certified_RP_upper"]`` (why this route: docs/decisions/0010).
 
 ``k_mu_complex`` — D-K iteration (:func:`mubounds.dkit.dk_iteration`) on ``olic(case)`` with the 9 real aero
 uncertainties treated as complex scalars and the 6×9 complex performance block,
@@ -19,31 +19,8 @@ grid is seen), D-fits of order 0–4 per channel, K-step 1 % above the verified 
 (designed for robust performance): the same D-K iteration designed for a *reduced* aero uncertainty level,
 i.e. ``olic`` with the 9 uncertainty input channels scaled by ``alpha`` (default :data:`K_X_ALPHA` = 0.15),
 so the controller is designed to be robust against only ``alpha`` × the modelled uncertainty and spends the
-rest on nominal performance. It is analysed, like every controller, on the *unscaled* ``olic``. Tradeoffs
-that do not work (shared/reference/synthesis-notes.md): an early D-K iterate (worse nominal performance
-than later iterates, so no NP/RP tradeoff), and H∞ with the uncertainty channels simply scaled or a
-constant D (RP 2.3–6.5).
-
-Measured on the original case (5 D-K iterations, orders after truncation ~18–22; NP = peak σ̄ of the
-performance channels, RP = mixed μ upper bound, real aero + 6×9 complex block, 200 points 1e-2 … 1e3 rad/s,
-in brackets the bound at 1e-4 rad/s, below the grid):
-
-=========  ======  ==============  =========================
-alpha       NP      RP              complex RS (real RS)
-=========  ======  ==============  =========================
-0 (k_h)    0.380   12.4 (15.0)     3.12 (0.61)
-0.15       0.384   1.076 (1.002)   1.054 (0.852)
-0.25       0.426   1.046 (1.059)   1.010 (0.855)
-0.4        0.505   1.034 (1.053)   0.972 (0.835)
-0.6        0.625   1.025 (1.030)   0.930 (0.824)
-1 (k_mu)   0.785   1.055 (1.054)   0.899 (0.818)
-=========  ======  ==============  =========================
-
-So the *real*-parameter RP is nearly flat in alpha between 0.25 and 1 — complex D-K treats the real aero
-uncertainty as complex, and the design for 0.4–0.6 × the (complex) uncertainty is about as robust against
-the real one as the full design, with far better nominal performance. Only alpha = 0.15 gives a controller
-whose RP is clearly worse than k_mu's (and still ≤ 1.56) with NP between k_h's and k_mu's; it is also the
-only one that, like the guide's k_x, is robustly stable against real but not against complex uncertainty.
+rest on nominal performance. It is analysed, like every controller, on the *unscaled* ``olic``. Why
+alpha = 0.15, and the tradeoffs that do not work: docs/decisions/0011.
 
 :func:`analyse` computes the four figures of merit of a controller on the original (or any) case, on a
 dense grid: nominal performance (peak σ̄ of closed-loop outputs 10–18 × inputs 10–15), robust stability
@@ -190,7 +167,7 @@ def _design(name: str, case, alpha: float, *, iterations: int, omega, fit_orders
 def design_k_mu(case: "str | ActuatorCase" = "original", *, iterations: int = DK_ITERATIONS, omega=None,
                 fit_orders=FIT_ORDERS, order_tol: float = K_MU_ORDER_TOL, reduce_orders=REDUCE_ORDERS,
                 reduce_tol: float = 0.01, verbose: bool = True) -> Design:
-    """``k_mu``: complex D-K on ``olic(case)`` (module docstring). Takes ~5–15 minutes."""
+    """``k_mu``: complex D-K on ``olic(case)`` (module docstring). Takes minutes (docs/decisions/0009)."""
     return _design("k_mu", case, 1.0, iterations=iterations, omega=omega, fit_orders=fit_orders,
                    order_tol=order_tol, reduce_orders=reduce_orders, reduce_tol=reduce_tol, verbose=verbose,
                    description="mu-synthesis controller k_mu: complex D-K iteration on olic (aero "
@@ -313,7 +290,7 @@ def design_k_mu_mixed(case: "str | ActuatorCase" = "original", *, start: control
     """``k_mu``: mixed μ-synthesis by direct descent (:func:`mubounds.synthesis.mixed_mu_descent`) on
     ``olic(case)`` with the real aero structure ``RP_BLK``, from ``start`` (default: the stored complex D-K
     controller ``k_mu_complex``), through ``stages``; returns ``(K, meta)`` with the whole-axis certificate
-    of the result (:func:`mubounds.mu_peak`) in ``meta``. Takes ~10 minutes on 2 cores."""
+    of the result (:func:`mubounds.mu_peak`) in ``meta``. Takes minutes (docs/decisions/0009)."""
     import logging
 
     from mubounds import mu_peak

@@ -1,9 +1,9 @@
 """Where the study's numbers come from: the software environment, the code revision and the controller files.
 
 The H∞ central controller near the optimal γ is ill-conditioned, so the same code on another LAPACK/BLAS
-build or CPU kernel moves its coefficients (and the μ peaks computed with it) in the sixth digit; a number
-is only reproducible together with this record. ``python -m shuttle`` prints it and the study writes it to
-``summary.json`` and the report.
+build or CPU kernel moves its coefficients (and the μ peaks computed with it) in the last digits
+(docs/decisions/0009); a number is only reproducible together with this record. ``python -m shuttle``
+prints it and the study writes it to ``summary.json`` and the report.
 """
 
 from __future__ import annotations

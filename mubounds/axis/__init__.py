@@ -138,9 +138,9 @@ def mu_peak(sys, blk, omega_range=(0.0, np.inf), *, eps: float = 2e-3, max_inter
     ends ``det Φ(jω) ≠ 0`` (the crossings of a Hamiltonian eigenproblem), and ``Φ ⪯ 0`` is checked pointwise
     at the ends and interior points. ``upper = max level ≥ μ(M(jω))`` on the union, which covers the range
     (ω = 0 and ω = ∞ included). ``eps``: the carving margin (level ≥ (1 + eps)·the centre's bound: the
-    result is within a few ``eps`` of the pointwise peak); ``max_intervals`` / ``time_limit``: caps, after
-    which the valid bound so far is returned with ``complete=False``. ``lower``: power iteration at the
-    centres with the highest bounds (``seed`` its random stream). ``blk``: the block structure (μ-Tools rows);
+    result is within a few ``eps`` of the pointwise peak; docs/decisions/0013); ``max_intervals`` /
+    ``time_limit``: caps, after which the valid bound so far is returned with ``complete=False``. ``lower``:
+    power iteration at the centres with the highest bounds (``seed`` its random stream). ``blk``: the block structure (μ-Tools rows);
     ``check_stability``: refuse an unstable system (μ says nothing about robust stability otherwise);
     ``upper_options``: keywords for the point LMIs (:func:`mu_upper`). A single full block gives the H∞ norm
     with its certificate.

@@ -33,17 +33,10 @@ judged by the mixed μ upper bound of the *unscaled* closed loop, and the best o
 Repeated scalar blocks (``r > 1``) would need matrix-valued scalings and are not supported. Nothing here
 knows about any particular plant.
 
-Status (measured 2026-12-16): every piece is checked (tests/test_mixed_synthesis.py), but the iteration
-does *not yet improve* on complex D-K. From the stored complex k_mu (shuttle, mixed RP 1.0545) and from a
-complex D-K design of the distillation problem with real input gains (mixed RP 1.046), the first D,G-K
-iterates got worse (1.27 / 1.35 and up). Cause seen: the joint refinement cannot make the rational
-scalings reproduce the pointwise value (peak ratio 1.65 on the shuttle; scaled peak 1.1–2.4 on the grid),
-because the pointwise ``γ_i(ω)`` are non-smooth (sign flips, spikes to |γ| ≈ 50 where the LMI optimum is
-degenerate) and a valid shift must have ``|S_i| ≥ (1 − w²)^{1/2}``, so the shift targets jump; the worst
-points are at the extended grid's edges (1e-5 rad/s). The best iterate is returned, so the result is never
-worse than iterate 0. The route that did improve on complex D-K needs no G fits at all:
-:mod:`mubounds.synthesis.direct` (descent of the mixed bound over the controller's entries; shuttle k_mu
-certified RP 1.0569 → 1.0037 from the complex design).
+Status: every piece is checked (tests/test_mixed_synthesis.py), but the iteration does *not yet improve* on
+complex D-K: the pointwise ``γ_i(ω)`` are non-smooth, so the rational fits cannot reproduce the pointwise
+value. The best iterate is returned, so the result is never worse than iterate 0. The route that did
+improve on complex D-K needs no G fits: :mod:`mubounds.synthesis.direct` (docs/decisions/0010).
 """
 
 from __future__ import annotations
@@ -504,8 +497,8 @@ class DGKResult:
 
 def _extended_grid(omega, hinf_omega, per_decade: float = 3.0) -> np.ndarray:
     """``omega`` plus log-spaced points out to a decade beyond the K-step's γ-test grid: fits extrapolated
-    beyond their data blow the scaled plant up there (seen: σ̄ 8.6 at 1e4 rad/s for fits on 1e-3 … 1e3),
-    and sb10fd's γ is the norm over all frequencies."""
+    beyond their data blow the scaled plant up there (docs/decisions/0010), and sb10fd's γ is the norm over
+    all frequencies."""
     lo, hi = float(np.min(hinf_omega[hinf_omega > 0])) / 10, float(np.max(hinf_omega)) * 10
     extra = []
     if lo < omega.min() / 1.5:
