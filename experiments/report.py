@@ -481,11 +481,19 @@ def _suggestions(F: Findings) -> list:
         out.append(f"Evaluate real μ at ω = 0, not only on a logarithmic grid: {_names(dc)} is destabilised by a "
                    "real perturbation through s = 0, which no positive frequency shows.")
     rp = [p for (c, n, a), p in F.peaks.items() if a == "rp" and n in F.stored and n != "k_h"]
-    if rp and not any(p.proven_below_one for p in rp):
-        gap = max(p.gap for p in rp)
-        out.append(f"No μ design is proven to reach robust performance on any case, and the lower bounds (within "
-                   f"{100 * gap:.1f}% of the upper bounds) show that this is a property of the designs, not of "
-                   "the analysis: the next design step is a controller with RP μ below 1 with margin.")
+    failing = [p for p in rp if p.fails]
+    open_ = [p for p in rp if p.grid_below_one and not p.proven_below_one]
+    if failing:
+        out.append(f"In {len(failing)} of the {len(rp)} (case, μ design) pairs the lower bound on RP μ is at least "
+                   "1: a real perturbation inside the unit ball violates the performance specification, a property "
+                   "of the design that no analysis will remove. The next design step is a controller with RP μ "
+                   "below 1 with margin on every case.")
+    if open_:
+        out.append(_names(f"{p.controller} on {p.case}" for p in open_) + " meet"
+                   + ("s" if len(open_) == 1 else "") + " robust performance at every grid point, but the whole-axis "
+                   "certificate, which uses the LMI bound without branch and bound ("
+                   + _names(f4(p.axis_upper) for p in open_) + "), does not prove it between grid points: branch "
+                   "and bound on frequency intervals is the analysis still missing there.")
     return out
 
 
