@@ -47,7 +47,7 @@ def controller_drift(omega=None) -> dict:
 
 def _response_diff(K0, K1, w) -> float:
     """``max_ω σ̄(K₁(jω) − K₀(jω)) / max_ω σ̄(K₀(jω))``."""
-    from mubounds.hinf import frequency_response
+    from mubounds.synthesis.hinf import frequency_response
 
     G0, G1 = frequency_response(K0, w), frequency_response(K1, w)
     scale = float(np.max(np.linalg.norm(G0, 2, axis=(1, 2))))

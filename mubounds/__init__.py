@@ -5,8 +5,8 @@ Entry points: :func:`mu_upper` (:mod:`.upper`: a dispatcher over registered LMI 
 frequency grid, the peak refined), :func:`mu_peak` (:mod:`.axis`: a bound certified on whole frequency
 intervals covering [0, ∞]), :func:`mu_bnb` (:mod:`.bnb`: branch and bound on real parameters).
 Underneath: :mod:`.structure`, :mod:`.certificate` (why a number is a bound), :mod:`.duality` (how far it is
-from the LMI optimum), :mod:`.balancing`, :mod:`.frequency`; synthesis in :mod:`.hinf`, :mod:`.dkit`,
-:mod:`.synthesis`.
+from the LMI optimum), :mod:`.balancing`, :mod:`.frequency`. Above the analysis: :mod:`.synthesis` (H∞,
+D-K and mixed μ-synthesis, controller reduction) and :mod:`.simulation` (sampled-data time responses).
 """
 
 from .errors import MuError, MuInputError, MuSolverWarning, MuTypeError, UnstableSystemError

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from mubounds.hinf import frequency_response, peak_gain
+from mubounds.synthesis.hinf import frequency_response, peak_gain
 
 from . import CASES, CL_PERF_IN, CL_PERF_OUT, closed_loop, olic, olsim, select
 from .controllers import ControllerNotFoundError, controller_metadata, design_k_h, load_controller

@@ -34,7 +34,7 @@ from pathlib import Path
 import control
 import numpy as np
 
-from mubounds.hinf import HinfResult, hinfsyn_bisect
+from mubounds.synthesis.hinf import HinfResult, hinfsyn_bisect
 
 from .actuators import ActuatorCase, get_case
 from .interconnection import CONTROLS, MEASUREMENTS, NCON, NMEAS, hinf_plant
@@ -53,7 +53,7 @@ def design_k_h(case: "str | ActuatorCase" = "original", *, gmin: float = 0.0, gm
     """H∞ design of ``k_h`` on ``olic_h = sel(olic(case), 10:23, 10:17)`` (nmeas = 5, ncon = 2).
 
     ``plant`` replaces ``olic_h`` (same channels), e.g. a copy perturbed at the rounding level to see how far
-    another LAPACK build would move k_h. Returns the :class:`~mubounds.hinf.HinfResult` (``.controller`` is
+    another LAPACK build would move k_h. Returns the :class:`~mubounds.synthesis.hinf.HinfResult` (``.controller`` is
     K, ``.gamma`` the smallest verified γ, at most ``tol`` above a rejected one).
     """
     case = get_case(case)
@@ -154,7 +154,7 @@ def make_k_h(case: "str | ActuatorCase" = "original") -> tuple[control.StateSpac
     res = design_k_h(case)
     meta = {
         "description": "H-infinity controller k_h: no model uncertainty in the design",
-        "method": ("mubounds.hinf.hinfsyn_bisect(olic_h, nmeas=5, ncon=2, gmin=0, gmax=5, tol=0.1) "
+        "method": ("mubounds.synthesis.hinf.hinfsyn_bisect(olic_h, nmeas=5, ncon=2, gmin=0, gmax=5, tol=0.1) "
                    "with slycot.sb10fd; olic_h = olic(case) outputs 10-23 x inputs 10-17 (1-based), "
                    "the guide's hinfsyn(sel(olic,10:23,10:17),5,2,0,5,0.1)"),
         "command": f"python -m shuttle.controllers --regenerate k_h --case {case.name}",

@@ -7,7 +7,7 @@ iteration) and ``k_x`` (the k_h/k_mu tradeoff).
 fits, the order stays 22. Its certified (whole axis, :func:`mubounds.mu_peak`) RP upper bound on the
 original case is ``meta["certified_RP_upper"]`` (why this route: docs/decisions/0010).
 
-``k_mu_complex`` — D-K iteration (:func:`mubounds.dkit.dk_iteration`) on ``olic(case)`` with the 9 real aero
+``k_mu_complex`` — D-K iteration (:func:`mubounds.synthesis.dk.dk_iteration`) on ``olic(case)`` with the 9 real aero
 uncertainties treated as complex scalars and the 6×9 complex performance block,
 ``blk = [[1, 1]] * 9 + [[6, 9]]`` (complex D-K: the real structure is only used in the analysis). D-step on
 :data:`DSTEP_OMEGA` (70 points, 1e-3 … 1e3 rad/s, so that a low-frequency peak just below the analysis
@@ -44,9 +44,9 @@ import control
 import numpy as np
 
 from mubounds import mu_lower, mu_upper
-from mubounds.dkit import DKResult, dk_iteration
+from mubounds.synthesis import DKResult, dk_iteration
 from mubounds.errors import MuSolverWarning
-from mubounds.hinf import frequency_response
+from mubounds.synthesis.hinf import frequency_response
 
 from .actuators import ActuatorCase, get_case
 from .interconnection import (CL_PERF_IN, CL_PERF_OUT, CL_PERT, CONTROLS, MEASUREMENTS, NCON, NMEAS,
@@ -80,7 +80,7 @@ K_X_ORDER_TOL = 0.02
 @dataclass(frozen=True)
 class Design:
     """A D-K design: ``controller`` (reduced, what is stored), ``full_controller`` (best D-K iterate),
-    the :class:`~mubounds.dkit.DKResult` and the provenance ``meta`` (JSON-serialisable)."""
+    the :class:`~mubounds.synthesis.dk.DKResult` and the provenance ``meta`` (JSON-serialisable)."""
 
     name: str
     controller: control.StateSpace = field(repr=False)
@@ -129,8 +129,8 @@ def _design(name: str, case, alpha: float, *, iterations: int, omega, fit_orders
     best = dk.records[dk.best_iteration]
     meta = {
         "description": description,
-        "method": ("mubounds.dkit.dk_iteration: complex D-K iteration; K-step slycot.sb10fd via "
-                   "mubounds.hinf.hinfsyn_bisect on D_L P D_R^-1 (gamma bracketed to 0.4 %, synthesised 1 % "
+        "method": ("mubounds.synthesis.dk.dk_iteration: complex D-K iteration; K-step slycot.sb10fd via "
+                   "mubounds.synthesis.hinf.hinfsyn_bisect on D_L P D_R^-1 (gamma bracketed to 0.4 %, synthesised 1 % "
                    "above), D-step mubounds.mu_upper (LMI) with blk [[1,1]]*9+[[6,9]], D fits k*prod(s+z)/"
                    "prod(s+p) (log least squares, then joint refinement of the scaled peak ratio), orders "
                    "chosen per channel; best iterate by peak complex mu; balanced truncation (control.balred)"),

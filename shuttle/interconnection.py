@@ -29,7 +29,7 @@ from collections.abc import Mapping, Sequence
 import control
 import numpy as np
 
-from mubounds.hinf import frequency_response, lower_lft  # noqa: F401  (frequency_response re-exported)
+from mubounds.synthesis.hinf import frequency_response, lower_lft  # noqa: F401  (frequency_response re-exported)
 
 from . import weights as wts
 from .actuators import ActuatorCase, get_case

@@ -5,7 +5,7 @@ constant real ``Δ = diag(δ₁ … δ₉)`` (``w_pert = Δ z_pert``; ``δ = Non
 ``amplitude`` rad (0.5 in the seed) in the bank-angle command (olsim input 11, 1-based), gust zero, and the
 controller on olsim outputs 20–24 → inputs 12–13. By default the simulation is sampled-data as on the
 Shuttle: plant integrated exactly at 200 Hz, controller discretised with a zero-order hold at 20 Hz
-(:func:`mubounds.sampled_data.simulate_sampled_data`); ``sampled=False`` gives the continuous loop.
+(:func:`mubounds.simulation.simulate_sampled_data`); ``sampled=False`` gives the continuous loop.
 
 Recorded signals: olsim outputs 10–13 ``φ, n_y, r − 0.037φ, φ − φ_ideal`` and 14–19 the elevon and
 rudder ``[θ, θ̇, θ̈]`` (rad, rad/s, rad/s²; n_y in ft/s²), plus the commands ``u_ele, u_rud``.
@@ -23,7 +23,7 @@ import control
 import numpy as np
 
 from mubounds.errors import MuInputError
-from mubounds.sampled_data import SimulationResult, simulate_continuous, simulate_sampled_data
+from mubounds.simulation import SimulationResult, simulate_continuous, simulate_sampled_data
 
 from .actuators import ActuatorCase, get_case
 from .interconnection import NCON, NMEAS, olsim

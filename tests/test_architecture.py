@@ -15,9 +15,11 @@ LAYERS = [
     ["certificate", "duality", "balancing", "results"],
     ["frequency", "peak_search", "parallel", "upper", "lower"],
     ["axis", "sweep", "bnb", "wcperf"],
-    ["hinf", "dkit", "synthesis", "sampled_data"],
+    ["synthesis", "simulation"],
 ]
 ORDER = {name: k for k, name in enumerate(n for layer in LAYERS for n in layer)}
+# Within mubounds.synthesis, the same contract: a module imports only the modules before it.
+SYNTHESIS = ["hinf", "dscale_fit", "dscalings", "reduction", "dk", "mixed", "direct"]
 
 
 def _imports(path: Path, package: str) -> set[str]:
@@ -58,6 +60,22 @@ def test_engine_layers_point_one_way():
             there = t[1]
             if ORDER[there] > ORDER[here]:
                 bad.append(f"{path.relative_to(ROOT)} imports {target}, which comes after it in LAYERS")
+    assert not bad, "\n".join(bad)
+
+
+def test_synthesis_modules_point_one_way():
+    bad = []
+    for path, parts, package in _modules("mubounds/synthesis"):
+        if parts[-1] == "__init__":
+            continue
+        here = parts[2]
+        assert here in SYNTHESIS, f"{here} is not in SYNTHESIS: add it"
+        for target in _imports(path, package):
+            t = target.split(".")
+            if t[:2] != ["mubounds", "synthesis"] or len(t) < 3:
+                continue
+            if SYNTHESIS.index(t[2]) >= SYNTHESIS.index(here):
+                bad.append(f"{path.relative_to(ROOT)} imports {target}, which is not before it in SYNTHESIS")
     assert not bad, "\n".join(bad)
 
 

@@ -1,4 +1,4 @@
-"""D-K iteration (mubounds.dkit) on a small textbook problem, the D-scaling fits, and the stored k_mu / k_x.
+"""D-K iteration (mubounds.synthesis.dk) on a small textbook problem, the D-scaling fits, and the stored k_mu / k_x.
 
 The μ-synthesis problem is Skogestad & Postlethwaite's distillation column (LV configuration, "Multivariable
 Feedback Control", §8.12): the ill-conditioned plant ``G = 1/(75 s + 1) [[87.8, -86.4], [108.2, -109.6]]``
@@ -14,10 +14,10 @@ import control
 import numpy as np
 import pytest
 
-from mubounds.dkit import (DKResult, balanced_truncation, block_scalings, dk_iteration, fit_magnitude,
-                           scaled_plant)
+from mubounds.synthesis import (DKResult, balanced_truncation, block_scalings, dk_iteration, fit_magnitude,
+                                scaled_plant)
 from mubounds.errors import MuInputError
-from mubounds.hinf import frequency_response, lower_lft
+from mubounds.synthesis.hinf import frequency_response, lower_lft
 
 DIST_BLK = [[1, 1], [1, 1], [2, 2]]
 

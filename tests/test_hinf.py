@@ -1,4 +1,4 @@
-"""Generic fixed-γ H∞ synthesis and the verified γ bisection (mubounds.hinf), on small textbook plants."""
+"""Generic fixed-γ H∞ synthesis and the verified γ bisection (mubounds.synthesis.hinf), on small textbook plants."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mubounds.errors import MuInputError
-from mubounds.hinf import (HinfSynthesisError, frequency_response, hinf_fixed_gamma, hinfsyn_bisect,
+from mubounds.synthesis.hinf import (HinfSynthesisError, frequency_response, hinf_fixed_gamma, hinfsyn_bisect,
                            lower_lft, peak_gain)
 
 EPS = 0.01

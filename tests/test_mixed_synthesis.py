@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mubounds import mu_upper
-from mubounds.hinf import frequency_response, lower_lft
+from mubounds.synthesis.hinf import frequency_response, lower_lft
 from mubounds.structure import as_structure
 from mubounds.synthesis import dgk_iteration, fit_shift, mixed_scaled_plant, mixed_scalings
 from mubounds.synthesis import mixed as mx
@@ -188,7 +188,7 @@ def test_descent_gradients_match_finite_differences():
 
 @pytest.mark.parametrize("joint", [False, True])
 def test_mixed_mu_descent_lowers_the_grid_peak(joint):
-    from mubounds.hinf import hinfsyn_bisect
+    from mubounds.synthesis.hinf import hinfsyn_bisect
     from mubounds.synthesis import mixed_mu_descent
     from tests.test_dkit import distillation_plant
     blk = [[-1, 0], [-1, 0], [2, 2]]

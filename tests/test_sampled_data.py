@@ -1,4 +1,4 @@
-"""Sampled-data simulation (mubounds.sampled_data) and the shuttle's bank-angle step responses."""
+"""Sampled-data simulation (mubounds.simulation) and the shuttle's bank-angle step responses."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import pytest
 
 import shuttle
 from mubounds.errors import MuInputError
-from mubounds.hinf import frequency_response
-from mubounds.sampled_data import (SimulationResult, discretize_zoh, simulate_continuous,
-                                   simulate_sampled_data, upper_lft_constant)
+from mubounds.synthesis.hinf import frequency_response
+from mubounds.simulation import (SimulationResult, discretize_zoh, simulate_continuous,
+                                 simulate_sampled_data, upper_lft_constant)
 from shuttle.simulation import BADPERTZ, BADPERTZMU, step_metrics, step_response
 
 

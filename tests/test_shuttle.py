@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import shuttle
-from mubounds.hinf import frequency_response, peak_gain
+from mubounds.synthesis.hinf import frequency_response, peak_gain
 from shuttle import (CASES, ActuatorCase, acnom, closed_loop, get_case, load_controller, olic, olsim,
                      select)
 from shuttle import weights as wts

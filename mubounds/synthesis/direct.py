@@ -41,9 +41,9 @@ import scipy.linalg as sla
 import scipy.optimize as sopt
 
 from ..errors import MuInputError
-from ..hinf import frequency_response, lower_lft
 from ..structure import as_structure
 from ..upper import mu_upper
+from .hinf import frequency_response, lower_lft
 
 __all__ = ["DescentRecord", "DescentResult", "mixed_mu_descent", "fixed_scaling_bound"]
 

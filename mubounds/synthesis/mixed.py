@@ -20,12 +20,12 @@ controls); ``w``/``z`` carry the channels of ``blk`` (μ-Tools rows: real scalar
 ``(z_i, w_i)`` entry with ``S_i(jω) ≈ jγ_i(ω) w_i(ω) · ph l_i(jω) · ph r_i(jω)`` (``ph x = x/|x|``). Then
 ``L M R + S = U_L (N + jΓ) W U_R`` with diagonal unitary ``U_L, U_R``, so σ̄ is unchanged and the K-step is
 the H∞ problem ``min_K ‖F_l(P_s, K)‖∞`` on ``P_s = diag(L, I_y) P diag(R, I_u) + [[S, 0], [0, 0]]``
-(:func:`mubounds.dkit` ``_k_step``: every γ verified, synthesised 1 % above the optimum). A K-step γ < 1
+(:mod:`.dk` ``_k_step``: every γ verified, synthesised 1 % above the optimum). A K-step γ < 1
 certifies ``μ ≤ γ β`` up to the fit errors. β is the peak mixed μ of the current iterate.
 
 **D,G-step.** :func:`mubounds.upper.mu_upper` with the *mixed* structure on the closed loop gives per
 frequency ``P_z, P_w, G``; :func:`mixed_scalings` turns them into ``d_i(ω)`` and ``γ_i(ω)``. The magnitudes
-are fitted by :func:`mubounds.dkit.fit_magnitude` (weighted towards frequencies where μ is near its peak),
+are fitted by :func:`~.dscale_fit.fit_magnitude` (weighted towards frequencies where μ is near its peak),
 the shifts by :func:`fit_shift`. A stable real-rational ``S_i`` cannot be purely imaginary along the whole
 axis, so ``S_i`` is only approximately right; fit errors cost optimality, never soundness: every iterate is
 judged by the mixed μ upper bound of the *unscaled* closed loop, and the best one is returned.
@@ -49,11 +49,13 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from ..dkit import (MagnitudeFit, _cascade, _diag_system, _evaluate, _k_step, check_synthesis_inputs,
-                    fit_magnitude)
 from ..errors import MuInputError
-from ..hinf import frequency_response
 from ..structure import BlockStructure, as_structure
+from .dk import _k_step, check_synthesis_inputs
+from .dscale_fit import MagnitudeFit, _cascade, fit_magnitude
+from .dscalings import _diag_system
+from .hinf import frequency_response
+from .reduction import _evaluate
 
 __all__ = ["ShiftFit", "fit_shift", "mixed_structure", "mixed_scalings", "mixed_scaled_plant", "DGKRecord", "DGKResult",
            "dgk_iteration"]
@@ -259,7 +261,7 @@ def _dg_step(H, s: BlockStructure, omega, ub, mu, beta, *, fit_order, shift_tol,
              q_schedule=(20.0, 80.0, 300.0), refine_iter: int = 200, root_range: float = 1.0) -> _Scaling:
     r"""Fit the D,G scalings of the stack ``ub`` at level β.
 
-    1. Start: log least-squares fits (:func:`~mubounds.dkit.fit_magnitude`, order ``fit_order``) of
+    1. Start: log least-squares fits (:func:`~mubounds.synthesis.dscale_fit.fit_magnitude`, order ``fit_order``) of
        ``d_i`` (z side) and, for real channels, ``w_i/(β d_i)`` (w side; ``1/(β l_i)`` exactly for complex
        ones), and linear least squares for the shifts ``S_i = c_0 + Σ c_k p_k/(s + p_k)`` on fixed poles.
     2. Joint refinement of all parameters (L-BFGS-B, analytic gradient) of the smooth maximum
@@ -527,7 +529,7 @@ def dgk_iteration(plant: control.StateSpace, blk, nmeas: int, ncon: int, omega, 
     fit_order : order of every magnitude fit (d_i and the real channels' w_i/(β d_i)).
     shift_tol, poles_per_decade : :func:`fit_shift` settings. weight_power/_floor: fit weights
         ``(μ/max μ)^power + floor``.
-    gamma_tol, gamma_margin, hinf_omega : the verified K-step (:mod:`mubounds.dkit`).
+    gamma_tol, gamma_margin, hinf_omega : the verified K-step (:mod:`mubounds.synthesis.dk`).
     stop_tol : stop when an iterate improves the best peak by less than this (relative).
     """
     t_start = time.perf_counter()

@@ -51,7 +51,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from .errors import MuInputError, MuTypeError
+from ..errors import MuInputError, MuTypeError
 
 __all__ = ["SimulationResult", "simulate_sampled_data", "simulate_continuous", "upper_lft_constant",
            "discretize_zoh"]

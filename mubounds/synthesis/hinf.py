@@ -38,8 +38,8 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from .errors import MuError, MuInputError
-from .frequency import frequency_response  # noqa: F401  (re-exported: part of this module's API)
+from ..errors import MuError, MuInputError
+from ..frequency import frequency_response  # noqa: F401  (re-exported: part of this module's API)
 
 __all__ = [
     "HinfSynthesisError", "HinfStep", "HinfResult", "hinf_fixed_gamma", "hinfsyn_bisect",
