@@ -9,6 +9,7 @@ callback of :func:`experiments.common.run_tasks`; only the CLI decides how that 
 from __future__ import annotations
 
 import logging
+import os
 import sys
 import time
 
@@ -32,11 +33,13 @@ class _BarHandler(logging.StreamHandler):
     def emit(self, record: logging.LogRecord) -> None:
         if self.follow_stdout:
             self.stream = sys.stdout
-        if self.bar is not None and self.bar.drawn:
-            self.stream.write("\r\033[K")
+        bar = self.bar
+        own = bar is not None and bar.pid == os.getpid()  # a forked worker inherits the bar but cannot draw it
+        if bar is not None and bar.enabled and (bar.drawn or not own):
+            self.stream.write("\r\033[K")  # the bar's line (the parent's, for a worker) is cleared first
         super().emit(record)
-        if self.bar is not None:
-            self.bar.draw()
+        if own:
+            bar.draw()
 
 
 _handler: _BarHandler | None = None
@@ -70,6 +73,7 @@ class TaskBar:
         self.drawn = False
         self.state = (0, 0, "")
         self.t0 = time.perf_counter()
+        self.pid = os.getpid()
         if _handler is not None:
             _handler.bar = self
 

@@ -49,3 +49,24 @@ def test_log_lines_carry_the_elapsed_time_and_clear_the_bar():
     finally:
         handler.setStream(old)
         handler.follow_stdout = follow
+
+
+def test_a_forked_worker_clears_the_bar_line_and_does_not_redraw_it():
+    tty = _Tty()
+    progress.setup_logging(logging.INFO)
+    handler = progress._handler
+    old, follow = handler.stream, handler.follow_stdout
+    handler.setStream(tty)
+    handler.follow_stdout = False
+    try:
+        bar = progress.TaskBar(tty, width=4)
+        bar(1, 2, "a")
+        bar.pid = -1  # as seen from a forked worker: not the bar's process
+        before = tty.getvalue()
+        log("from a worker")
+        after = tty.getvalue()[len(before):]
+        assert after.startswith("\r\033[K[") and after.endswith("s] from a worker\n")  # cleared, not redrawn
+        bar.close()
+    finally:
+        handler.setStream(old)
+        handler.follow_stdout = follow
