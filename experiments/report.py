@@ -289,13 +289,19 @@ def _db(x: float) -> str:
     return f"{x:+.2f} dB".replace("-", "−")
 
 
-def _delay(doc: Doc, F: Findings, fg: _Figures) -> None:
-    doc.h(1, "2. Effect of the actuator delay")
-    e = F.effects.get("no_delay")
+def _effect_section(doc: Doc, F: Findings, case: str, title: str):
+    """The section's heading; the case's effects and the μ designs (``(None, [])`` when the case did not run)."""
+    doc.h(1, title)
+    e = F.effects.get(case)
     if e is None:
-        doc.p("The case no_delay was not part of this run.")
+        doc.p(f"The case {case} was not part of this run.")
+    return e, [n for n in F.stored if n != "k_h"]
+
+
+def _delay(doc: Doc, F: Findings, fg: _Figures) -> None:
+    e, mu_designs = _effect_section(doc, F, "no_delay", "2. Effect of the actuator delay")
+    if e is None:
         return
-    mu_designs = [n for n in F.stored if n != "k_h"]
     lp = e.largest_peak
     nlow, nall = F.peaks_below(REF, BAND[0])
     npairs = sum(p.controller in mu_designs for p in e.pairs)
@@ -337,12 +343,9 @@ def _delay(doc: Doc, F: Findings, fg: _Figures) -> None:
 
 
 def _slow(doc: Doc, F: Findings, fg: _Figures) -> None:
-    doc.h(1, "3. Effect of the actuators' damping and natural frequency")
-    e = F.effects.get("slow_actuators")
+    e, mu_designs = _effect_section(doc, F, "slow_actuators", "3. Effect of the actuators' damping and natural frequency")
     if e is None:
-        doc.p("The case slow_actuators was not part of this run.")
         return
-    mu_designs = [n for n in F.stored if n != "k_h"]
     moved = sorted(e.moved_peaks(2.0), key=lambda p: -abs(p.peak_pct))
     rest = [p for p in e.pairs if p not in moved and math.isfinite(p.peak_pct)]
     small = max((abs(p.peak_pct) for p in rest), default=0.0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 import logging
 
@@ -30,14 +31,24 @@ def test_bar_on_a_terminal_and_silent_in_a_file():
     assert plain.getvalue() == ""
 
 
-def test_log_lines_carry_the_elapsed_time_and_clear_the_bar():
-    tty = _Tty()
+@contextlib.contextmanager
+def _logging_to(tty):
+    """The CLI's log handler writing to ``tty`` for the duration."""
     progress.setup_logging(logging.INFO)
     handler = progress._handler
     old, follow = handler.stream, handler.follow_stdout
     handler.setStream(tty)
     handler.follow_stdout = False
     try:
+        yield handler
+    finally:
+        handler.setStream(old)
+        handler.follow_stdout = follow
+
+
+def test_log_lines_carry_the_elapsed_time_and_clear_the_bar():
+    tty = _Tty()
+    with _logging_to(tty) as handler:
         bar = progress.TaskBar(tty, width=4)
         bar(1, 2, "a")
         log("a line")
@@ -46,19 +57,11 @@ def test_log_lines_carry_the_elapsed_time_and_clear_the_bar():
         assert "\r\033[K[" in text and "s] a line\n[##..] 1/2" in text
         bar.close()
         assert handler.bar is None
-    finally:
-        handler.setStream(old)
-        handler.follow_stdout = follow
 
 
 def test_a_forked_worker_clears_the_bar_line_and_does_not_redraw_it():
     tty = _Tty()
-    progress.setup_logging(logging.INFO)
-    handler = progress._handler
-    old, follow = handler.stream, handler.follow_stdout
-    handler.setStream(tty)
-    handler.follow_stdout = False
-    try:
+    with _logging_to(tty):
         bar = progress.TaskBar(tty, width=4)
         bar(1, 2, "a")
         bar.pid = -1  # as seen from a forked worker: not the bar's process
@@ -67,6 +70,3 @@ def test_a_forked_worker_clears_the_bar_line_and_does_not_redraw_it():
         after = tty.getvalue()[len(before):]
         assert after.startswith("\r\033[K[") and after.endswith("s] from a worker\n")  # cleared, not redrawn
         bar.close()
-    finally:
-        handler.setStream(old)
-        handler.follow_stdout = follow
