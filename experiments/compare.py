@@ -45,6 +45,8 @@ from .progress import TaskBar, setup_logging
 from .reproducibility import controller_drift, reproducibility, rounding_sensitivity
 from .study_tables import overview_markdown, write_csv
 
+__all__ = ["ALL_ANALYSES", "run", "finish", "main"]
+
 ALL_ANALYSES = ("np", "rs_complex", "rs_real", "rp", "wcperf", "step")
 
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
+__all__ = ["tex_text", "TEXT_WIDTH_CHARS", "column_spec", "Doc"]
+
 _SYMBOLS = [
     ("σ̄", r"$\bar\sigma$"), ("μ", r"$\mu$"), ("σ", r"$\sigma$"), ("Δ", r"$\Delta$"), ("δ", r"$\delta$"),
     ("α", r"$\alpha$"), ("γ", r"$\gamma$"), ("φ", r"$\phi$"), ("ω", r"$\omega$"), ("ζ", r"$\zeta$"),

@@ -24,6 +24,14 @@ from . import plots
 from .common import CASE_NAMES, CONTROLLERS, MU_ANALYSES, controller_order, num
 from .metrics import REF, SIGNIFICANT, curve
 
+__all__ = ["REPORT_FIGURES", "FREQ_RANGE", "CHANGE_ANALYSES", "PHASE_CHANGE_RANGE", "STEP_CONTROLLERS",
+           "STEP_CASES", "STEP_SIGNALS", "controllers_with", "values", "mu_lines", "mu_dc_marks", "dc_handles",
+           "bound_handles", "freq_range", "rel_change", "change_lines", "change_limits", "change_panel",
+           "change_handles", "dc_change", "wc_lines", "infinite_handles", "step_lines", "ideal_bank",
+           "perturbed_label", "step_handles", "fig_original_mu", "fig_case_change", "actuator_responses",
+           "fig_actuators", "fig_wcperf", "fig_step", "BUILDERS", "report_figure", "report_figures",
+           "plot_mu_overlay", "plot_wcperf_overlay", "TIME_SIGNALS", "plot_time_overlay"]
+
 logger = logging.getLogger(__name__)
 
 #: the report's figures: key → file name

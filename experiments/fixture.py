@@ -29,6 +29,9 @@ import time
 import zlib
 from pathlib import Path
 
+__all__ = ["SERIES_DIGITS", "MANIFEST", "compact_step", "png_size", "placeholder_png", "make_fixture",
+           "unpack_fixture", "main"]
+
 logger = logging.getLogger(__name__)
 
 SERIES_DIGITS = 10

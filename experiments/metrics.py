@@ -11,6 +11,8 @@ import numpy as np
 
 from .common import BAND, CASE_NAMES, MU_ANALYSES, RESYNTH, num
 
+__all__ = ["REF", "SIGNIFICANT", "pct", "curve", "band_change", "compare", "SIGNALS", "signal_diffs", "extremes"]
+
 REF = "original"
 SIGNIFICANT = 0.1  # band points where the reference curve is at least this fraction of its peak
 

@@ -22,6 +22,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+__all__ = ["MAX_BODY_PAGES", "MAX_BODY_WORDS", "BODY_END_LABEL", "DEBIAN_PACKAGES", "INSTALL_HINT",
+           "STATUS_BUILT", "STATUS_LATEX_ERROR", "STATUS_NO_TEX", "STATUSES", "PdfBuild", "strict_problems",
+           "tex_engine", "build_pdf", "pdf_pages", "overfull_boxes", "log_errors", "label_page",
+           "references_page", "body_end_page", "body_markdown", "body_words"]
+
 logger = logging.getLogger(__name__)
 
 MAX_BODY_PAGES = 15

@@ -18,6 +18,11 @@ from pathlib import Path
 
 import matplotlib
 
+__all__ = ["STYLE", "DPI", "COLORS", "OTHER", "CASE_STYLES", "CASE_MARKERS", "CASE_LABELS", "TITLES",
+           "SHORT_TITLES", "YLABELS", "FREQ_LABEL", "BAND_STYLE", "UNITY_STYLE", "color", "style", "drawn",
+           "band", "band_label", "unity", "log_labels", "freq_axis", "dc_axes", "log_floor", "dc_marks",
+           "dc_values", "limit_divergent", "handles", "legend_below", "figure", "blank", "save"]
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402

@@ -17,6 +17,9 @@ import numpy as np
 from .certificate import Scalings, bound_from_scalings, scalings_from_blocks
 from .structure import BlockStructure
 
+__all__ = ["REGULARISATION", "block_norm_matrix", "osborne_d", "perron_d", "scalings_from_d", "rebalanced",
+           "osborne_d_rebalanced", "perron_d_rebalanced", "osborne_scalings", "perron_bound"]
+
 # Relative size of the all-ones term added to the block-norm matrix: makes a reducible matrix irreducible
 # (Osborne's iteration and the Perron vectors then exist and are unique); it only steers the choice of d,
 # the bound itself is always computed from the unregularised M.

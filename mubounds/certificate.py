@@ -29,6 +29,10 @@ import scipy.linalg as sla
 
 from .structure import BlockStructure
 
+__all__ = ["ROUND_UP", "Scalings", "identity_scalings", "scalings_from_blocks", "lmi_pencil", "eig_slack",
+           "power_of_two_near", "well_scaled", "bound_from_scalings", "lmi_max_eig", "scalings_commute",
+           "CertificateCheck", "check_upper_certificate"]
+
 # Relative amount by which a bound from the eigenvalue test is rounded up, to absorb the eigensolver's
 # backward error (≈ m·eps·cond); it makes every returned bound pass its own re-check.
 ROUND_UP = 1e-9

@@ -27,6 +27,8 @@ import numpy as np
 from .certificate import power_of_two_near
 from .structure import BlockStructure
 
+__all__ = ["G_RESIDUAL_MAX", "DualBound", "supports", "dual_value"]
+
 # Largest relative G-orthogonality residual accepted, after the projection of :func:`dual_value`: rounding
 # level. Any c_k ≠ 0 lets an unbounded g_k push β lower (docs/decisions/0007); W is then exactly
 # G-orthogonal for a matrix within about this relative distance of M.

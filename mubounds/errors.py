@@ -7,6 +7,8 @@ inside a solver for a mistake in its own data.
 
 from __future__ import annotations
 
+__all__ = ["MuError", "MuInputError", "MuTypeError", "UnstableSystemError", "MuSolverWarning"]
+
 
 class MuError(Exception):
     """Base class of every error raised by mubounds."""

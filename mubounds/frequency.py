@@ -12,6 +12,8 @@ import numpy as np
 from .errors import MuInputError, MuTypeError, UnstableSystemError
 from .validation import check_frequencies
 
+__all__ = ["state_space_data", "frequency_response", "response_of", "poles", "check_stable"]
+
 
 def state_space_data(sys) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(A, B, C, D)`` of a python-control StateSpace or TransferFunction (continuous time)."""

@@ -13,6 +13,8 @@ import os
 import sys
 from concurrent.futures import Executor, ProcessPoolExecutor
 
+__all__ = ["default_workers", "default_executor", "shutdown_default_executor", "chunks"]
+
 _POOL: ProcessPoolExecutor | None = None
 _BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 

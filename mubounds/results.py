@@ -11,6 +11,9 @@ from .certificate import CertificateCheck, Scalings, check_upper_certificate
 from .duality import G_RESIDUAL_MAX, dual_value
 from .structure import BlockStructure
 
+__all__ = ["GAP_ROUNDING", "certified_gap", "UpperBound", "LowerCheck", "LowerBound", "check_lower_witness",
+           "T", "BoundStack", "stack"]
+
 
 # β_dual above the bound by more than this (relative) contradicts weak duality: rounding of the eigenvalue
 # test and of the dual's traces, both ~1e-15 relative in the well-scaled coordinates they are computed in.

@@ -23,6 +23,8 @@ import numpy as np
 
 from .errors import MuInputError, MuTypeError
 
+__all__ = ["Block", "real_scalar", "complex_scalar", "full_block", "BlockStructure", "as_structure"]
+
 Kind = Literal["real", "complex", "full"]
 
 

@@ -27,6 +27,8 @@ from .results import LowerBound, UpperBound
 from .structure import BlockStructure, as_structure
 from .validation import as_matrix_stack, check_frequencies, check_options
 
+__all__ = ["SweepResult", "Progress", "mu_sweep"]
+
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,9 @@ import numpy as np
 from .errors import MuInputError, MuTypeError
 from .structure import BlockStructure
 
+__all__ = ["as_matrix_stack", "check_positive_int", "check_positive_float", "check_frequencies",
+           "check_per_point", "check_options"]
+
 
 def as_matrix_stack(M, blk: BlockStructure, name: str = "M") -> tuple[np.ndarray, bool]:
     """Return ``(stack, single)``: ``M`` as a complex (nw, p, m) array and whether a single matrix was given.

@@ -26,6 +26,9 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
+__all__ = ["DELAY_OMEGA", "DELAY_ZETA", "ACTUATOR_OUTPUTS", "delay_model", "surface_model", "Actuator",
+           "ActuatorCase", "ORIGINAL", "NO_DELAY", "SLOW_ACTUATORS", "CASES", "get_case"]
+
 #: Delay approximation used by the guide for both surfaces.
 DELAY_OMEGA = 173.0
 DELAY_ZETA = 0.866

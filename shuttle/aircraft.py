@@ -18,6 +18,9 @@ from __future__ import annotations
 import control
 import numpy as np
 
+__all__ = ["STATES", "INPUTS", "OUTPUTS", "A", "B", "C", "D", "W_L", "W_R", "REFERENCE_POLES", "acnom",
+           "aero_perturbation"]
+
 #: State names of :func:`acnom`: sideslip (rad), roll rate (rad/s), yaw rate (rad/s), bank angle (rad).
 STATES = ("beta", "p", "r", "phi")
 #: Inputs: three perturbation channels, then elevon and rudder deflection (rad) and lateral gust (ft/s).

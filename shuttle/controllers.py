@@ -40,6 +40,10 @@ from .actuators import ActuatorCase, get_case
 from .interconnection import CONTROLS, MEASUREMENTS, NCON, NMEAS, hinf_plant
 from .provenance import blas_info, package_versions
 
+__all__ = ["DATA_DIR", "ControllerNotFoundError", "design_k_h", "available_controllers", "library_versions",
+           "save_controller", "controller_metadata", "load_controller", "make_k_h", "make_k_mu",
+           "make_k_mu_complex", "make_k_x", "DESIGNERS", "regenerate", "main"]
+
 DATA_DIR = Path(__file__).resolve().parent / "data"
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 

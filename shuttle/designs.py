@@ -52,6 +52,12 @@ from .actuators import ActuatorCase, get_case
 from .interconnection import (CL_PERF_IN, CL_PERF_OUT, CL_PERT, CONTROLS, MEASUREMENTS, NCON, NMEAS,
                               closed_loop, olic)
 
+__all__ = ["DK_BLK", "RP_BLK", "RS_REAL_BLK", "RS_COMPLEX_BLK", "RP_COMPLEX_BLK", "DSTEP_OMEGA",
+           "ANALYSIS_OMEGA", "REDUCE_ORDERS", "K_X_ALPHA", "DK_ITERATIONS", "FIT_ORDERS", "K_MU_ORDER_TOL",
+           "K_X_ITERATIONS", "K_X_ORDER_TOL", "Design", "uncertainty_scaled_olic", "design_k_mu", "design_k_x",
+           "analyse", "summary", "make_k_mu", "make_k_x", "MIXED_OMEGA", "MIXED_STAGES", "design_k_mu_mixed",
+           "make_k_mu_complex", "make_k_mu_mixed"]
+
 #: D-K structure: aero uncertainties as complex scalars + the 6×9 performance block.
 DK_BLK = [[1, 1]] * 9 + [[6, 9]]
 #: Analysis structures.

@@ -35,6 +35,10 @@ from . import weights as wts
 from .actuators import ActuatorCase, get_case
 from .aircraft import W_L, W_R, acnom
 
+__all__ = ["NMEAS", "NCON", "MEASUREMENTS", "CONTROLS", "PERT_IN", "PERT_OUT", "OLIC_INPUTS", "OLIC_OUTPUTS",
+           "OLSIM_INPUTS", "OLSIM_OUTPUTS", "CL_PERT", "CL_PERF_OUT", "CL_PERF_IN", "BLK_RS_COMPLEX",
+           "BLK_RS_REAL", "BLK_PERF", "BLK_RP", "olic", "olsim", "select", "closed_loop", "hinf_plant"]
+
 #: Controller interface (both interconnections): K reads the last 5 outputs, drives the last 2 inputs.
 NMEAS = 5
 NCON = 2

@@ -26,6 +26,10 @@ from __future__ import annotations
 import control
 import numpy as np
 
+__all__ = ["TURN_COORDINATION", "TRANSFER_FUNCTIONS", "NOISE_ORDER", "W_ACT", "weight", "w_gust", "w_noise_p",
+           "w_noise_r", "w_noise_ny", "w_noise_phi", "w_noise", "w_phi_cmd", "ideal_model", "w_perf_ny",
+           "w_perf_turn", "w_perf_bank"]
+
 #: Turn-coordination constant: the error is ``r − TURN_COORDINATION·φ``.
 TURN_COORDINATION = 0.037
 

@@ -93,3 +93,22 @@ def test_every_public_function_documents_its_parameters():
             doc = inspect.getdoc(obj) or ""
             missing += [f"{name}({p})" for p in inspect.signature(obj).parameters if p not in doc]
     assert not missing, missing
+
+
+def test_every_module_declares_its_public_names():
+    """``__all__`` in every module of the three packages, and every name in it exists."""
+    import importlib
+
+    root = Path(__file__).resolve().parent.parent
+    for pkg in ("mubounds", "shuttle", "experiments"):
+        for path in sorted((root / pkg).rglob("*.py")):
+            if path.name == "__main__.py":
+                continue
+            rel = path.relative_to(root).with_suffix("")
+            name = ".".join(rel.parts[:-1] if path.name == "__init__.py" else rel.parts)
+            if name == "experiments":
+                continue  # the package's map only (its modules are the analyses)
+            mod = importlib.import_module(name)
+            assert hasattr(mod, "__all__"), name
+            missing = [n for n in mod.__all__ if not hasattr(mod, n)]
+            assert not missing, (name, missing)

@@ -23,6 +23,8 @@ import numpy as np
 
 from ..structure import BlockStructure
 
+__all__ = ["Box", "real_blocks", "center_delta", "scaling", "shifted", "to_delta"]
+
 
 @dataclass(frozen=True)
 class Box:

@@ -20,6 +20,8 @@ from ..structure import as_structure
 from ..validation import check_positive_int
 from ._search import mu_bnb
 
+__all__ = ["PeakBnb", "bnb_at_peak"]
+
 log = logging.getLogger(__name__)
 
 

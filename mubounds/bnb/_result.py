@@ -24,6 +24,8 @@ from ..results import LowerBound, UpperBound
 from ..structure import BlockStructure
 from ._box import Box, shifted
 
+__all__ = ["Status", "Leaf", "BnbCheck", "BnbResult"]
+
 
 class Status(str, enum.Enum):
     """Why the search stopped (every status still comes with valid bounds)."""

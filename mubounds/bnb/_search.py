@@ -31,6 +31,8 @@ from ._box import Box, real_blocks, shifted, to_delta
 from ._result import BnbResult, Leaf, Status
 from ._sensitivity import branch_index, sensitivities
 
+__all__ = ["mu_bnb"]
+
 log = logging.getLogger(__name__)
 
 _SHARE = 0.95          # the target sits this fraction of rtol above the lower bound (rounding room)

@@ -18,6 +18,8 @@ import scipy.linalg as sla
 from ..structure import BlockStructure
 from ._box import real_blocks
 
+__all__ = ["sensitivities", "branch_index"]
+
 
 def sensitivities(Mh: np.ndarray, s: BlockStructure, scalings) -> np.ndarray | None:
     """``∂u²/∂ log ρ_i`` for every real block (None when the pencil cannot be evaluated)."""

@@ -9,6 +9,8 @@ import numpy as np
 from ._layout import _Layout
 from ._result import LowerPoint, _checked
 
+__all__ = ["max_block_norms", "complex_values", "best_complex"]
+
 
 def max_block_norms(L: _Layout, Q: np.ndarray) -> np.ndarray:
     """``max_i σ̄(Q_i)`` for a stack of structured directions (B, m, p)."""

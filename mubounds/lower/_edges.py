@@ -24,6 +24,8 @@ import numpy as np
 
 from ._layout import _Layout, _cand_from_Q
 
+__all__ = ["edge_candidates"]
+
 _MAX_VERTICES = 1024       # all 2^n vertices up to n = 10 real blocks; a fixed sample beyond
 _KEEP = 8                  # best distinct edge points handed on to be made exact
 _REAL_ROOT = 1e-7          # |Im t| ≤ this·|t|: a real root (made exact afterwards)

@@ -13,6 +13,8 @@ import numpy as np
 
 from ..structure import BlockStructure
 
+__all__ = []
+
 _TINY = 1e-300
 
 

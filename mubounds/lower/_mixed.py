@@ -21,6 +21,8 @@ from ._power import power_batch, random_starts, start_rounds
 from ._real import _ascend_sqp, _finish_real, _realign, _restore, _RealProblem, _targets, _vertex_search
 from ._result import LowerPoint, _checked, _zero
 
+__all__ = ["mixed_candidates", "refine_mixed"]
+
 _N_RESTORE = 6           # candidate eigenvalues made exact
 _N_ASCENT = 2            # distinct exact points improved by the ascent
 _START_PI = dict(vec_tol=1e-6, stall=10, stall_tol=1e-5)   # the power iterations only seed the ascent

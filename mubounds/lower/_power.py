@@ -24,6 +24,8 @@ import numpy as np
 from ._layout import _Layout, _unit
 from ._real import _eig_lr
 
+__all__ = ["PowerResult", "random_starts", "start_rounds", "warm_start", "directions", "power_batch"]
+
 _TINY_VEC = 1e-30        # a block vector this small carries no direction
 
 

@@ -16,6 +16,8 @@ from scipy.linalg import lapack as _lapack
 
 from ._layout import _TINY, _Cand, _Layout, _assemble_Q, _block_norm_max, _rows_R, _unit
 
+__all__ = []
+
 _REAL_TOL = 1e-13        # |Im λ| ≤ _REAL_TOL·|λ| counts as a real eigenvalue
 _SQP_ITERS = 30          # SLSQP iterations per ascent
 

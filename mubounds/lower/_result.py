@@ -8,6 +8,8 @@ import numpy as np
 
 from ..results import check_lower_witness
 
+__all__ = ["LowerPoint"]
+
 _WITNESS_TOL = 1e-9      # relative singularity / norm tolerance a returned witness must meet
 
 

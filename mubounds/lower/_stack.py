@@ -23,6 +23,8 @@ from ._point import lower_bound_point
 from ._power import power_batch, random_starts, start_rounds, warm_start
 from ._result import LowerPoint, _better, _zero
 
+__all__ = ["lower_bound_stack"]
+
 _STACK_RESTORE = 3       # mixed: candidate eigenvalues made exact per point (the warm one first)
 _STACK_ASCENT = 2        # mixed: distinct exact points improved by the ascent (docs/decisions/0012)
 

@@ -22,6 +22,9 @@ import numpy as np
 from ..certificate import Scalings
 from ..structure import BlockStructure
 
+__all__ = ["hermitian_basis", "Item", "LmiModel", "lmi_model", "real_symmetric", "real_symmetric_stack",
+           "svec_indices", "svec"]
+
 
 def hermitian_basis(r: int) -> list[np.ndarray]:
     """A real basis of the r×r Hermitian matrices: ``E_kk``, ``E_kl + E_lk``, ``j(E_kl − E_lk)`` (k < l)."""

@@ -33,6 +33,8 @@ import scipy.sparse as sp
 
 from ._lmi_model import LmiModel, real_symmetric_stack, svec
 
+__all__ = ["SdpFailure", "StepResult", "solve_step_clarabel", "solve_step"]
+
 
 
 class SdpFailure(RuntimeError):

@@ -36,6 +36,8 @@ from ..upper import mu_upper
 from ._gain import certified_gain, perf_structure, scalings_from_mu
 from ._perturbed import Achieved, StateSpace, best_stable, perturbed_gains
 
+__all__ = ["Status", "GainLeaf", "GainBnb", "leaf_matrix", "gain_bnb"]
+
 log = logging.getLogger(__name__)
 
 _SHARE = 0.95       # the target sits this fraction of rtol above the lower bound

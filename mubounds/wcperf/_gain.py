@@ -23,6 +23,8 @@ import numpy as np
 
 from ..upper import mu_upper
 
+__all__ = ["perf_structure", "certified_gain", "scalings_from_mu", "stacked_gains"]
+
 
 def perf_structure(M: np.ndarray, n: int) -> list:
     """μ-Tools rows of the skewed problem: ``n`` real scalars and the full performance block."""

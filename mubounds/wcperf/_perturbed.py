@@ -22,6 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["StateSpace", "Achieved", "perturbed_gains", "gain_gradient", "vertices", "best_stable", "ascend",
+           "worst_delta"]
+
 log = logging.getLogger(__name__)
 
 _ALL_VERTICES = 10     # enumerate all 2^n vertices up to this many parameters
