@@ -159,10 +159,9 @@ def add_common_arguments(p: argparse.ArgumentParser, *, points_default: int = 10
     p.add_argument("--no-refine", action="store_true", help="no peak refinement between grid points")
     p.add_argument("--no-lower", action="store_true", help="skip the μ lower bounds")
     p.add_argument("--grid-steps", type=int, default=2,
-                   help="SDP steps per grid point after the BFGS start in mu_sweep, for RP (cold-started at every "
-                        "frequency) and complex RS (0: full accuracy; default 2: RP measured within 3e-4 of full "
-                        "accuracy at ~60%% of its cost; 1 step: 2%% off at steep points). Peaks and the largest local "
-                        "maxima are always solved to full accuracy; real RS always runs at full accuracy, cold")
+                   help="Dinkelbach steps per grid point for RP and complex RS when mu_sweep runs on the Clarabel "
+                        "or cvxpy backend (0: full accuracy; default 2; each step's bound is certified). The default "
+                        "structured solver, and real RS always, solve every point to full accuracy")
     p.add_argument("--wcperf-points", type=int, default=24,
                    help="wcperf grid: 0 plus N log-spaced points 1e-2..1e2 rad/s (default 24)")
     p.add_argument("--alphas", type=parse_floats, default=DEFAULT_ALPHAS,

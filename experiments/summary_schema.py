@@ -124,8 +124,8 @@ def _settings(prefix: str) -> tuple:
         Key(f"{prefix}/wmax", "number", "highest grid frequency, rad/s"),
         Key(f"{prefix}/refine", "bool", "peaks refined between grid points"),
         Key(f"{prefix}/lower", "bool", "μ lower bounds computed"),
-        Key(f"{prefix}/grid_steps", "int|null", "SDP steps per grid point for RP and complex RS (null: full "
-           "accuracy)"),
+        Key(f"{prefix}/grid_steps", "int|null", "Dinkelbach steps per grid point for RP and complex RS on the "
+           "Clarabel/cvxpy backend (null: full accuracy; the structured solver ignores it)"),
         Key(f"{prefix}/wcperf_points", "int", "wcperf grid: 0 plus this many log-spaced points 1e-2..1e2 rad/s"),
         Key(f"{prefix}/alphas", "list[number]", "wcperf uncertainty levels α (0 first)"),
         Key(f"{prefix}/t_final", "number", "step-response length, s"),
