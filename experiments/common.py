@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["CASE_NAMES", "CASE_LABELS", "CONTROLLERS", "RESYNTH", "ALL_CONTROLLERS", "MU_ANALYSES", "ANALYSES",
-           "RESYNTH_ANALYSES", "BLK_RP", "BLK_RS_COMPLEX", "BLK_RS_REAL", "BAND", "DEFAULT_ALPHAS", "WCPERF_LEVELS",
+           "check_arguments", "RESYNTH_ANALYSES", "BLK_RP", "BLK_RS_COMPLEX", "BLK_RS_REAL", "BAND", "DEFAULT_ALPHAS", "WCPERF_LEVELS",
            "LARGE", "T0", "log", "Settings", "parse_floats", "parse_names", "add_common_arguments",
            "settings_from_args", "controller", "closed_loop", "available_controllers", "perturbed_stable",
            "jsonable", "finite", "num", "Task", "module", "run_task", "task_executor", "forked_pool", "run_tasks",
@@ -132,6 +132,28 @@ def parse_floats(text: str) -> tuple:
     return vals
 
 
+def _number(kind, minimum, strict: bool):
+    """argparse type factory: a number of ``kind`` that is ≥ (or, ``strict``, >) ``minimum``."""
+    def parse(text: str):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, "
+                                             f"got {text!r}") from None
+        if not (v > minimum if strict else v >= minimum) or (kind is float and not math.isfinite(v)):
+            raise argparse.ArgumentTypeError(f"must be {'>' if strict else '≥'} {minimum:g}, got {text}")
+        return v
+    return parse
+
+
+def check_arguments(p: argparse.ArgumentParser, args) -> None:
+    """What the per-option types cannot see: ``--wmin`` below ``--wmax``, α ≥ 0 (``p.error`` otherwise)."""
+    if args.wmin >= args.wmax:
+        p.error(f"argument --wmin: must be below --wmax ({args.wmin:g} ≥ {args.wmax:g})")
+    if any(a < 0 or not math.isfinite(a) for a in args.alphas):
+        p.error(f"argument --alphas: sizes of the real perturbation must be finite and ≥ 0, got {args.alphas}")
+
+
 def parse_names(allowed):
     """argparse type factory: a comma-separated list of names, each one of ``allowed``."""
     def parse(text: str) -> tuple:
@@ -147,10 +169,10 @@ def add_common_arguments(p: argparse.ArgumentParser, *, points_default: int = 10
     """The options every analysis module and the study share (output directory, grids, cases, controllers,
     parallelism) on the parser ``p``."""
     p.add_argument("--out", default="results", type=Path, help="output directory (default: results)")
-    p.add_argument("--points", type=int, default=points_default,
+    p.add_argument("--points", type=_number(int, 2, False), default=points_default,
                    help=f"frequency points, log-spaced 1e-2..1e3 rad/s (default {points_default})")
-    p.add_argument("--wmin", type=float, default=1e-2, help="lowest grid frequency, rad/s")
-    p.add_argument("--wmax", type=float, default=1e3, help="highest grid frequency, rad/s")
+    p.add_argument("--wmin", type=_number(float, 0, True), default=1e-2, help="lowest grid frequency, rad/s")
+    p.add_argument("--wmax", type=_number(float, 0, True), default=1e3, help="highest grid frequency, rad/s")
     p.add_argument("--cases", type=parse_names(CASE_NAMES), default=CASE_NAMES,
                    help="comma-separated actuator cases (default: all three)")
     p.add_argument("--controllers", type=parse_names(CONTROLLERS), default=CONTROLLERS,
@@ -158,20 +180,20 @@ def add_common_arguments(p: argparse.ArgumentParser, *, points_default: int = 10
     p.add_argument("--no-resynth", action="store_true", help="do not re-synthesise k_h per case (k_h_resynth)")
     p.add_argument("--no-refine", action="store_true", help="no peak refinement between grid points")
     p.add_argument("--no-lower", action="store_true", help="skip the μ lower bounds")
-    p.add_argument("--grid-steps", type=int, default=2,
+    p.add_argument("--grid-steps", type=_number(int, 0, False), default=2,
                    help="Dinkelbach steps per grid point for RP and complex RS when mu_sweep runs on the Clarabel "
                         "or cvxpy backend (0: full accuracy; default 2; each step's bound is certified). The default "
                         "structured solver, and real RS always, solve every point to full accuracy")
-    p.add_argument("--wcperf-points", type=int, default=24,
+    p.add_argument("--wcperf-points", type=_number(int, 1, False), default=24,
                    help="wcperf grid: 0 plus N log-spaced points 1e-2..1e2 rad/s (default 24)")
     p.add_argument("--alphas", type=parse_floats, default=DEFAULT_ALPHAS,
                    help="wcperf uncertainty levels, comma-separated (default 0,.1,.2,.3,.4,.5,.75,1)")
-    p.add_argument("--t-final", type=float, default=10.0, help="step-response length, s (default 10)")
+    p.add_argument("--t-final", type=_number(float, 0, True), default=10.0, help="step-response length, s (default 10)")
     p.add_argument("--parallel", choices=("jobs", "sweep", "serial"), default="jobs",
                    help="jobs: a 2-process pool over (analysis, case, controller) tasks, serial mu_sweep inside "
                         "(default); sweep: tasks one after another, each mu_sweep on its own process pool; "
                         "serial: one process")
-    p.add_argument("--workers", type=int, default=2, help="processes for --parallel jobs (default 2)")
+    p.add_argument("--workers", type=_number(int, 1, False), default=2, help="processes for --parallel jobs (default 2)")
     p.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run the tasks on a Dask distributed cluster instead: a scheduler address "
                         "(tcp://host:8786) or 'local' (a LocalCluster of --workers processes here); "
@@ -521,6 +543,7 @@ def analysis_main(analysis: str, argv=None, *, description: str = "") -> int:
     p = argparse.ArgumentParser(prog=f"python -m {ANALYSES[analysis]}", description=description)
     add_common_arguments(p)
     args = p.parse_args(argv)
+    check_arguments(p, args)
     from .progress import TaskBar, setup_logging
     setup_logging()
     settings = settings_from_args(args)

@@ -27,7 +27,6 @@ skipped with a message) and k_h re-synthesised per case (``k_h_resynth``: NP, RS
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 from pathlib import Path
@@ -36,9 +35,9 @@ from shuttle.provenance import provenance
 
 from . import figures, pdf
 from .common import (MU_ANALYSES, RESYNTH, RESYNTH_ANALYSES, T0, Task, add_common_arguments, available_controllers,
-                     by_case, log, parallel_calls, plan, report_errors, run_tasks, settings_from_args, step_followup,
+                     by_case, check_arguments, log, parallel_calls, plan, report_errors, run_tasks, settings_from_args, step_followup,
                      task_executor, write_outputs)
-from .store import check_summary, controllers_in, load, summary, write_json
+from .store import StoreError, check_summary, controllers_in, load, read_summary, summary, write_json
 from .findings import findings
 from .metrics import REF, compare as compare_metrics
 from .progress import TaskBar, setup_logging
@@ -169,11 +168,19 @@ def main(argv=None) -> int:
     p.add_argument("--strict-latex", action="store_true",
                    help="exit non-zero unless report.pdf builds without LaTeX errors and overfull boxes (CI)")
     args = p.parse_args(argv)
+    check_arguments(p, args)
     setup_logging()
     out = Path(args.out)
+    try:
+        return _main(args, out)
+    except StoreError as exc:  # a missing or malformed study directory: say which, no traceback
+        log(f"error: {exc}")
+        return 2
+
+
+def _main(args, out: Path) -> int:
     if args.report_only:
-        prev = out / "summary.json"
-        old = json.loads(prev.read_text()) if prev.is_file() else {}
+        old = read_summary(out) if (out / "summary.json").is_file() else {}
         run_info = old.get("run", {})
         run_info["report_only"] = True
         if "provenance" in old:

@@ -147,7 +147,10 @@ def main(argv=None) -> int:
     p.add_argument("--digits", type=int, default=SERIES_DIGITS, help="significant digits of the time series")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stdout)
-    make_fixture(args.results, args.archive, digits=args.digits)
+    try:
+        make_fixture(args.results, args.archive, digits=args.digits)
+    except (FileNotFoundError, ValueError) as exc:  # not a study directory, or a malformed one
+        p.error(str(exc))
     return 0
 
 

@@ -293,14 +293,17 @@ def _effect_section(doc: Doc, F: Findings, case: str, title: str):
     """The section's heading; the case's effects and the μ designs (``(None, [])`` when the case did not run)."""
     doc.h(1, title)
     e = F.effects.get(case)
+    mu_designs = [n for n in F.stored if n != "k_h"]
     if e is None:
         doc.p(f"The case {case} was not part of this run.")
-    return e, [n for n in F.stored if n != "k_h"]
+    elif e.largest_peak is None or e.largest_band_of(mu_designs) is None:
+        doc.p(f"No peak or band change of {case} could be compared with the original case in this run.")
+    return e, mu_designs
 
 
 def _delay(doc: Doc, F: Findings, fg: _Figures) -> None:
     e, mu_designs = _effect_section(doc, F, "no_delay", "2. Effect of the actuator delay")
-    if e is None:
+    if e is None or e.largest_peak is None or e.largest_band_of(mu_designs) is None:
         return
     lp = e.largest_peak
     nlow, nall = F.peaks_below(REF, BAND[0])
@@ -344,7 +347,7 @@ def _delay(doc: Doc, F: Findings, fg: _Figures) -> None:
 
 def _slow(doc: Doc, F: Findings, fg: _Figures) -> None:
     e, mu_designs = _effect_section(doc, F, "slow_actuators", "3. Effect of the actuators' damping and natural frequency")
-    if e is None:
+    if e is None or e.largest_band_of(mu_designs) is None:
         return
     moved = sorted(e.moved_peaks(2.0), key=lambda p: -abs(p.peak_pct))
     rest = [p for p in e.pairs if p not in moved and math.isfinite(p.peak_pct)]
