@@ -5,21 +5,18 @@
     python -m experiments.compare --out DIR [--points 100] [--cases original,no_delay,slow_actuators]
 
 runs nominal performance, complex and real robust stability, robust performance, wcperf and the time
-responses for k_h, k_x, k_mu (designed on the original case, analysed on every case; missing ones are
-skipped with a message) and k_h re-synthesised per case (``k_h_resynth``: NP, RS, RP and time responses;
-``--resynth-wcperf`` adds its wcperf), on a process pool over (analysis, case, controller) tasks. It writes
+responses for k_h, k_x, k_mu_complex, k_mu (designed on the original case, analysed on every case; missing
+ones are skipped with a message) and k_h re-synthesised per case (``k_h_resynth``: NP, RS, RP and time
+responses; ``--resynth-wcperf`` adds its wcperf), on a process pool over (analysis, case, controller) tasks,
+progress as a bar on a terminal. It writes (:mod:`experiments.store`)
 
 * ``DIR/<case>/<analysis>.json`` and figures (the per-analysis modules' outputs),
-* ``DIR/summary.json``: ``{"cases": {case: {"controllers": {name: {analysis: {"upper", "lower", "omega",
-  "certified_upper", "certified_complete"}}}}}}`` (``certified_upper``: valid for every ω in [0, ∞]; for
-  ``rs_real`` and ``rp`` also ``bnb_upper``, ``bnb_lower``, ``gap`` (achieved by branch and bound),
-  ``gap_before``, ``bnb_status``, ``bnb_verified``)
-  for analyses ``np``, ``rs_complex``, ``rs_real``, ``rp`` (plus per-case ``wcperf``, ``step``, ``gamma``
-  entries and run information), ``provenance`` (:mod:`shuttle.provenance`: versions, git revision, controller
-  file hashes) and ``reproducibility`` (:mod:`experiments.reproducibility`: which digits survive another
-  environment),
-* ``DIR/tables.md`` and cross-case overlay figures ``DIR/compare_*.png``,
-* ``DIR/report.md`` and ``DIR/report.tex`` (``report.pdf`` if ``pdflatex`` is on PATH).
+* ``DIR/summary.json`` — its shape is ``docs/summary-schema.md`` (one source:
+  :data:`experiments.summary_schema.SUMMARY_SCHEMA`, checked on every write),
+* ``DIR/peaks.csv``, ``changes.csv``, ``wcperf.csv``, ``steps.csv`` (:mod:`experiments.study_tables`),
+  ``DIR/tables.md``, the report's figures ``DIR/fig_*.png`` and cross-case overlays ``DIR/compare_*.png``,
+* ``DIR/report.md``, ``DIR/report.tex`` and ``DIR/report.pdf`` when LaTeX is installed
+  (:mod:`experiments.pdf`; ``--strict-latex`` fails on LaTeX errors and overfull boxes).
 
 ``--report-only`` rebuilds summary, tables, figures and report from the JSON files already in DIR.
 """
