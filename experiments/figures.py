@@ -21,12 +21,12 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from . import plots
-from .common import CASE_NAMES, CONTROLLERS, MU_ANALYSES, controller_order, num
-from .metrics import REF, SIGNIFICANT, curve
+from .common import CASE_NAMES, CONTROLLERS, MU_ANALYSES, controller_order
+from .metrics import REF, SIGNIFICANT, curve, relative_change, values
 
 __all__ = ["REPORT_FIGURES", "FREQ_RANGE", "CHANGE_ANALYSES", "PHASE_CHANGE_RANGE", "STEP_CONTROLLERS",
-           "STEP_CASES", "STEP_SIGNALS", "controllers_with", "values", "mu_lines", "mu_dc_marks", "dc_handles",
-           "bound_handles", "freq_range", "rel_change", "change_lines", "change_limits", "change_panel",
+           "STEP_CASES", "STEP_SIGNALS", "controllers_with", "mu_lines", "mu_dc_marks", "dc_handles",
+           "bound_handles", "freq_range", "change_lines", "change_limits", "change_panel",
            "change_handles", "dc_change", "wc_lines", "infinite_handles", "step_lines", "ideal_bank",
            "perturbed_label", "step_handles", "fig_original_mu", "fig_case_change", "actuator_responses",
            "fig_actuators", "fig_wcperf", "fig_step", "BUILDERS", "report_figure", "report_figures",
@@ -55,9 +55,6 @@ def controllers_with(data: dict, analysis: str) -> list[str]:
     return controller_order({n for per in data.values() for n in per.get(analysis, {})})
 
 
-def values(seq) -> np.ndarray:
-    """A JSON list of numbers (``"inf"``/``"nan"`` strings allowed) as a float array."""
-    return np.array([num(x) for x in seq], float)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -110,21 +107,11 @@ def freq_range(results) -> tuple[float, float]:
     return (min(float(w[0]) for w in ws), max(float(w[-1]) for w in ws)) if ws else FREQ_RANGE
 
 
-def rel_change(ref: dict, other: dict) -> tuple[np.ndarray, np.ndarray]:
-    """``(ω, 100·(u₁ − u₀)/u₀)``: the upper curve of ``other`` relative to ``ref`` in % on ref's grid."""
-    w0, u0, _ = curve(ref)
-    w1, u1, _ = curve(other)
-    if w0.shape != w1.shape or not np.allclose(w0, w1):
-        u1 = np.interp(np.log(w0), np.log(w1), u1)
-    with np.errstate(all="ignore"):
-        return w0, 100.0 * (u1 - u0) / np.where(u0 > 0, u0, np.nan)
-
-
 def change_lines(ax, ref: dict, other: dict, name: str, case: str) -> tuple[float, float]:
     """The change of the upper curve, ``other`` vs ``ref``, in %: bold where the reference curve is at least
     :data:`~experiments.metrics.SIGNIFICANT` × its peak (where the change matters: the report's band
     statistics use those points), thin elsewhere. Returns the (min, max) of the bold part."""
-    w, rel = rel_change(ref, other)
+    w, rel = relative_change(ref, other)
     _, u0, _ = curve(ref)
     sig = u0 >= SIGNIFICANT * np.nanmax(u0)
     st = plots.style(name, case)

@@ -11,7 +11,7 @@ import numpy as np
 
 from .common import BAND, CASE_NAMES, MU_ANALYSES, RESYNTH, num
 
-__all__ = ["REF", "SIGNIFICANT", "pct", "curve", "band_change", "compare", "SIGNALS", "signal_diffs", "extremes"]
+__all__ = ["REF", "SIGNIFICANT", "pct", "values", "curve", "aligned_upper", "relative_change", "band_change", "compare", "SIGNALS", "signal_diffs", "extremes"]
 
 REF = "original"
 SIGNIFICANT = 0.1  # band points where the reference curve is at least this fraction of its peak
@@ -25,10 +25,35 @@ def pct(a, b) -> float:
     return 100.0 * (b - a) / a
 
 
+def values(seq) -> np.ndarray:
+    """A JSON list of numbers (``"inf"``/``"nan"`` strings allowed) as a float array."""
+    return np.array([num(x) for x in seq], float)
+
+
 def curve(res: dict):
+    """``(ω, upper, lower)`` arrays of a frequency-domain result's curve."""
     c = res["curve"]
-    return (np.asarray(c["omega"], float), np.array([num(x) for x in c["upper"]]),
-            np.array([num(x) for x in c["lower"]]))
+    return np.asarray(c["omega"], float), values(c["upper"]), values(c["lower"])
+
+
+def aligned_upper(ref: dict, other: dict):
+    """``(ω, u_ref, u_other)``: both upper curves on ref's grid (other interpolated in log ω if its grid differs)."""
+    w0, u0, _ = curve(ref)
+    w1, u1, _ = curve(other)
+    if w0.shape != w1.shape or not np.allclose(w0, w1):
+        u1 = np.interp(np.log(w0), np.log(w1), u1)
+    return w0, u0, u1
+
+
+def _rel_pct(u0: np.ndarray, u1: np.ndarray) -> np.ndarray:
+    with np.errstate(all="ignore"):
+        return 100.0 * (u1 - u0) / np.where(u0 > 0, u0, np.nan)
+
+
+def relative_change(ref: dict, other: dict) -> tuple[np.ndarray, np.ndarray]:
+    """``(ω, 100·(u₁ − u₀)/u₀)``: the upper curve of ``other`` relative to ``ref`` in % on ref's grid."""
+    w0, u0, u1 = aligned_upper(ref, other)
+    return w0, _rel_pct(u0, u1)
 
 
 def band_change(ref: dict, other: dict, band=BAND, significant: float = SIGNIFICANT) -> dict:
@@ -37,12 +62,8 @@ def band_change(ref: dict, other: dict, band=BAND, significant: float = SIGNIFIC
     is at least ``significant`` × its peak (a change of a curve far below its peak says little); the mean
     and the fraction of frequencies where other > ref over those significant band points; the largest
     change in % of the reference peak; the largest rise and fall (significant points)."""
-    w0, u0, _ = curve(ref)
-    w1, u1, _ = curve(other)
-    if w0.shape != w1.shape or not np.allclose(w0, w1):
-        u1 = np.interp(np.log(w0), np.log(w1), u1)
-    with np.errstate(all="ignore"):
-        rel = 100.0 * (u1 - u0) / np.where(u0 > 0, u0, np.nan)
+    w0, u0, u1 = aligned_upper(ref, other)
+    rel = _rel_pct(u0, u1)
     peak0 = float(np.nanmax(u0)) if u0.size else math.nan
     m = (w0 >= band[0]) & (w0 <= band[1]) & np.isfinite(rel)
     nan = {"max": math.nan, "max_abs": math.nan, "omega": math.nan, "mean": math.nan, "higher": math.nan,
@@ -142,8 +163,8 @@ def signal_diffs(a: dict, b: dict) -> dict:
         if s not in a or s not in b or ta.shape != tb.shape:
             out[s] = math.nan
             continue
-        ya = np.array([num(v) for v in a[s]])
-        yb = np.array([num(v) for v in b[s]])
+        ya = values(a[s])
+        yb = values(b[s])
         ref = np.nanmax(np.abs(ya)) if ya.size else math.nan
         with np.errstate(all="ignore"):
             out[s] = float(100.0 * np.nanmax(np.abs(yb - ya)) / ref) if ref and np.isfinite(ref) else math.nan
@@ -153,8 +174,8 @@ def signal_diffs(a: dict, b: dict) -> dict:
 def _wc_curve_change(w0: dict, w1: dict) -> dict:
     """Largest relative change of the wcperf upper bound over the α values where both are finite."""
     a = np.asarray(w0["alpha"], float)
-    u0 = np.array([num(x) for x in w0["upper"]])
-    u1 = np.array([num(x) for x in w1["upper"]])
+    u0 = values(w0["upper"])
+    u1 = values(w1["upper"])
     if u0.shape != u1.shape:
         return {"pct": math.nan, "alpha": math.nan}
     with np.errstate(all="ignore"):

@@ -18,6 +18,7 @@ from matplotlib.lines import Line2D
 
 from experiments import figures, mu_analysis, performance_degradation, plots, time_response
 from experiments.common import ALL_CONTROLLERS, CASE_NAMES, CONTROLLERS, MU_ANALYSES, RESYNTH
+from experiments.metrics import relative_change
 
 
 W = np.logspace(-2, 3, 41)
@@ -228,7 +229,7 @@ def test_wcperf_marks_infinite_upper_bound(data):
 
 
 def test_change_is_relative_to_the_original_case(data):
-    w, rel = figures.rel_change(data["original"]["rp"]["k_x"], data["slow_actuators"]["rp"]["k_x"])
+    w, rel = relative_change(data["original"]["rp"]["k_x"], data["slow_actuators"]["rp"]["k_x"])
     k = int(np.argmin(np.abs(np.log(w / 7.0))))
     assert rel[k] == pytest.approx(100 * (CASE_FACTOR["slow_actuators"] - 1), rel=0.05)
     assert abs(rel[0]) < 1e-6 and figures.dc_change(data["original"]["rp"]["k_x"], data["no_delay"]["rp"]["k_x"]) == 0
