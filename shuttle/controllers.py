@@ -223,8 +223,10 @@ def main(argv=None) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 2
         meta = controller_metadata(name, directory=path.parent)
-        print(f"wrote {path}: order {meta['order']}, gamma {meta.get('gamma', float('nan')):.6g}, "
-              f"peak {meta.get('peak', float('nan')):.6g}")
+        figures = [f"{label} {meta[key]:.6g}" for key, label in
+                   (("gamma", "gamma"), ("peak", "peak"), ("certified_RP_upper", "certified RP upper"),
+                    ("certified_RP_lower", "lower")) if isinstance(meta.get(key), (int, float))]
+        print(f"wrote {path}: order {meta['order']}" + "".join(", " + f for f in figures))
     if args.list:
         for name in available_controllers():
             meta = controller_metadata(name)

@@ -1,11 +1,11 @@
 r"""μ-synthesis designs for the shuttle: ``k_mu`` (mixed μ-synthesis), ``k_mu_complex`` (complex D-K
 iteration) and ``k_x`` (the k_h/k_mu tradeoff).
 
-``k_mu`` — mixed μ-synthesis (:func:`design_k_mu_mixed`): from ``k_mu_complex``, direct descent of the peak
-*mixed* μ upper bound (real aero parameters, ``RP_BLK``) over the 22-state controller's state-space entries
-(:func:`mubounds.synthesis.mixed_mu_descent`, stages :data:`MIXED_STAGES` on :data:`MIXED_OMEGA`); no D or G
-fits, the order stays 22. Its certified (whole axis, :func:`mubounds.mu_peak`) RP upper bound on the
-original case is ``meta["certified_RP_upper"]`` (why this route: docs/decisions/0010).
+``k_mu`` — mixed μ-synthesis (:func:`design_k_mu_mixed`): from ``k_mu_complex``, trust-region minimax steps
+on the peak *mixed* μ upper bound (real aero parameters, ``RP_BLK``) over the 22-state controller's
+state-space entries (:func:`mubounds.synthesis.minimax.mixed_mu_minimax`, stages :data:`MIXED_STAGES` on
+:data:`MIXED_OMEGA`); no D or G fits, the order stays 22. Its certified (whole axis, :func:`mubounds.mu_peak`) RP upper bound on the
+original case is ``meta["certified_RP_upper"]`` (why this route: docs/decisions/0010 and 0016).
 
 ``k_mu_complex`` — D-K iteration (:func:`mubounds.synthesis.dk.dk_iteration`) on ``olic(case)`` with the 9 real aero
 uncertainties treated as complex scalars and the 6×9 complex performance block,
@@ -274,33 +274,33 @@ def make_k_x(case: "str | ActuatorCase" = "original", *, analyse_result: bool = 
 
 
 # --------------------------------------------------------------------------------------------------
-# k_mu: mixed μ-synthesis by direct descent from the complex D-K design
+# k_mu: mixed μ-synthesis from the complex D-K design
 
 #: Grid of the mixed design (ω = 0 plus 200 log-spaced points 1e-5 … 10^3.5 rad/s: the complex design's RP
 #: peak is a plateau below 0.05 rad/s, where the real parameters matter).
 MIXED_OMEGA = np.r_[0.0, np.logspace(-5, 3.5, 200)]
-#: The stages of :func:`mubounds.synthesis.mixed_mu_descent` that made the stored k_mu, in order, each from
-#: the previous one's controller: fixed LMI scalings first (q = 200, then 1000), then scalings optimised
-#: jointly with K (q = 1000, then 4000; the smooth maximum's overestimate ln(n)/q stalls the descent once the
-#: gains per step fall below it).
+#: The stages that make the stored k_mu, in order, each from the previous one's controller: trust-region
+#: minimax steps on the eigenvalue-cluster model (:func:`mubounds.synthesis.minimax.mixed_mu_minimax`), first
+#: modelling the 150 highest points within 5 % of the peak, then every point within 5 % (the optimum is
+#: flat over four decades of ω, so late steps need them all). Why not the direct descent: docs/decisions/0016.
 MIXED_STAGES = (
-    {"joint": False, "q": 200.0, "inner_iterations": 25, "radius": 0.05, "iterations": 15},
-    {"joint": False, "q": 1000.0, "inner_iterations": 40, "radius": 0.2, "iterations": 24},
-    {"joint": True, "q": 1000.0, "inner_iterations": 60, "radius": 0.2, "iterations": 15},
-    {"joint": True, "q": 4000.0, "inner_iterations": 60, "radius": 0.1, "iterations": 13},
+    {"method": "minimax", "iterations": 60, "band": 0.05, "max_points": 150, "radius": 0.01},
+    {"method": "minimax", "iterations": 40, "band": 0.05, "max_points": 250, "radius": 0.04},
 )
+_MIXED_METHODS = {"minimax": "mixed_mu_minimax", "descent": "mixed_mu_descent"}
 
 
 def design_k_mu_mixed(case: "str | ActuatorCase" = "original", *, start: control.StateSpace | None = None,
                       stages=MIXED_STAGES, omega=None, verbose: bool = True):
-    """``k_mu``: mixed μ-synthesis by direct descent (:func:`mubounds.synthesis.mixed_mu_descent`) on
-    ``olic(case)`` with the real aero structure ``RP_BLK``, from ``start`` (default: the stored complex D-K
-    controller ``k_mu_complex``), through ``stages``; returns ``(K, meta)`` with the whole-axis certificate
-    of the result (:func:`mubounds.mu_peak`) in ``meta``. Takes minutes (docs/decisions/0009)."""
+    """``k_mu``: mixed μ-synthesis on ``olic(case)`` with the real aero structure ``RP_BLK``, from ``start``
+    (default: the stored complex D-K controller ``k_mu_complex``), through ``stages`` (each a dict of
+    keywords with ``"method"``: ``"minimax"`` → :func:`mubounds.synthesis.minimax.mixed_mu_minimax`,
+    ``"descent"`` → :func:`mubounds.synthesis.mixed_mu_descent`); returns ``(K, meta)`` with the whole-axis
+    certificate of the result (:func:`mubounds.mu_peak`) in ``meta``. Takes minutes (docs/decisions/0009)."""
     import logging
 
     from mubounds import mu_peak
-    from mubounds.synthesis import mixed_mu_descent
+    from mubounds import synthesis
 
     from .controllers import controller_metadata, load_controller
     case = get_case(case)
@@ -310,30 +310,36 @@ def design_k_mu_mixed(case: "str | ActuatorCase" = "original", *, start: control
     P = olic(case)
     if verbose:
         logging.basicConfig(level=logging.INFO, format="%(relativeCreated)8.0f %(message)s")
-        logging.getLogger("mubounds.synthesis.direct").setLevel(logging.INFO)
+        for mod in ("direct", "minimax"):
+            logging.getLogger(f"mubounds.synthesis.{mod}").setLevel(logging.INFO)
     t0 = time.perf_counter()
     stage_records = []
     for k, st in enumerate(stages):
-        res = mixed_mu_descent(P, RP_BLK, NMEAS, NCON, K, omega, **st)
+        st = dict(st)
+        method = st.pop("method", "minimax")
+        if method not in _MIXED_METHODS:
+            raise ValueError(f"stage {k}: method must be one of {sorted(_MIXED_METHODS)}, got {method!r}")
+        res = getattr(synthesis, _MIXED_METHODS[method])(P, RP_BLK, NMEAS, NCON, K, omega, **st)
         K = res.controller
-        stage_records.append({"settings": dict(st), "initial_grid_peak": res.initial_peak,
+        stage_records.append({"method": method, "settings": st, "initial_grid_peak": res.initial_peak,
                               "grid_peak": res.peak, "accepted_steps": sum(r.accepted for r in res.records),
                               "seconds": res.seconds, "table": res.table()})
         if verbose:
-            print(f"stage {k}: grid peak {res.initial_peak:.5f} -> {res.peak:.5f} ({res.seconds:.0f} s)", flush=True)
+            print(f"stage {k} ({method}): grid peak {res.initial_peak:.5f} -> {res.peak:.5f} ({res.seconds:.0f} s)",
+                  flush=True)
     seconds = time.perf_counter() - t0
     K = control.ss(K.A, K.B, K.C, K.D, inputs=list(MEASUREMENTS), outputs=list(CONTROLS),
                    states=[f"k{i}" for i in range(K.nstates)], name="k_mu")
     cl = closed_loop(P, K)
     cert = mu_peak(cl, RP_BLK)
     meta = {
-        "description": ("mu-synthesis controller k_mu: mixed (real aero + complex performance) mu-synthesis by "
-                        "direct descent on the controller's state-space entries from the complex D-K design "
-                        "k_mu_complex"),
-        "method": ("mubounds.synthesis.mixed_mu_descent: per-frequency mixed LMI scalings (mu_upper, blk "
-                   "[[-1,0]]*9+[[6,9]]), smooth maximum over the top pencil eigenvalues of the fixed/jointly "
-                   "optimised D,G scalings at every grid point, L-BFGS-B on (A_K, B_K, C_K, D_K) in a trust "
-                   "region, step accepted if the closed loop is stable and the recomputed grid peak dropped"),
+        "description": ("mu-synthesis controller k_mu: mixed (real aero + complex performance) mu-synthesis on "
+                        "the controller's state-space entries from the complex D-K design k_mu_complex"),
+        "method": ("mubounds.synthesis.mixed_mu_minimax: trust-region minimax steps on the peak mixed mu upper "
+                   "bound (mu_upper, blk [[-1,0]]*9+[[6,9]]) over the grid; each step an SDP (Clarabel) on the "
+                   "first-order model of every modelled point's top eigenvalue cluster of the D,G pencil, "
+                   "controller entries and scalings together; a step is accepted if the closed loop is stable "
+                   "and the recomputed grid peak dropped"),
         "command": f"python -m shuttle.controllers --regenerate k_mu --case {case.name}",
         "case": case.describe(),
         "start": start_name,
@@ -350,6 +356,7 @@ def design_k_mu_mixed(case: "str | ActuatorCase" = "original", *, start: control
         "certified_RP_lower": float(cert.lower),
         "certified_RP_omega": float(cert.omega),
         "certified_complete": bool(cert.complete),
+        "certified_intervals": int(len(cert.intervals)),
         "reduced_order": int(K.nstates),
         "gamma": None,
     }

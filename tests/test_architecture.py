@@ -19,7 +19,7 @@ LAYERS = [
 ]
 ORDER = {name: k for k, name in enumerate(n for layer in LAYERS for n in layer)}
 # Within mubounds.synthesis, the same contract: a module imports only the modules before it.
-SYNTHESIS = ["hinf", "dscale_fit", "dscalings", "reduction", "dk", "mixed", "direct"]
+SYNTHESIS = ["hinf", "dscale_fit", "dscalings", "reduction", "dk", "mixed", "direct", "minimax"]
 
 
 def _imports(path: Path, package: str) -> set[str]:

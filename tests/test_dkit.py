@@ -197,19 +197,25 @@ def test_stored_mu_controllers_stabilise_the_shuttle(name):
 
 
 def test_stored_k_mu_is_the_mixed_design_and_beats_k_mu_complex():
-    """k_mu (mixed μ-synthesis from k_mu_complex) records a whole-axis certified RP below k_mu_complex's
-    (1.0569 certified, 1.0545 on the grid); spot-check the pointwise mixed bound against the certificate."""
+    """k_mu (mixed μ-synthesis from k_mu_complex) records a complete whole-axis certified RP below 1, where
+    k_mu_complex's lower bound is above 1 (1.0183 at 0.0455 rad/s); spot-check the pointwise mixed bound
+    against the certificate."""
     from mubounds import mu_upper
     from shuttle import closed_loop, load_controller, olic
     from shuttle.controllers import controller_metadata
     from shuttle.designs import RP_BLK
 
     meta = controller_metadata("k_mu")
-    assert "mixed_mu_descent" in meta["method"] and meta["start"] == "k_mu_complex"
-    assert meta["certified_complete"] and meta["certified_RP_upper"] < 1.0545
+    assert "mixed_mu_minimax" in meta["method"] and meta["start"] == "k_mu_complex"
+    assert meta["certified_complete"] and meta["certified_RP_upper"] < 1.0
     assert meta["certified_RP_lower"] <= meta["certified_RP_upper"]
     assert meta["order"] <= 30 and meta["command"].startswith("python -m shuttle.controllers --regenerate k_mu")
     cl = closed_loop(olic("original"), load_controller("k_mu"))
     om = np.sort(np.r_[1e-6, np.logspace(-4, 3, 15), meta["certified_RP_omega"]])
     mu = mu_upper(frequency_response(cl, om), RP_BLK).value
     assert np.max(mu) <= meta["certified_RP_upper"] * (1 + 1e-9)
+    # the gain over complex D-K is proven: k_mu_complex has a perturbation (checked Δ) beyond k_mu's bound
+    from mubounds import mu_lower
+    lb = mu_lower(frequency_response(closed_loop(olic("original"), load_controller("k_mu_complex")),
+                                     np.array([0.0455]))[0], RP_BLK)
+    assert lb.verify() and lb.value > 1.0 > meta["certified_RP_upper"]

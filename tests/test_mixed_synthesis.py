@@ -202,3 +202,109 @@ def test_mixed_mu_descent_lowers_the_grid_peak(joint):
     mu = mu_upper(frequency_response(cl, omega), blk).value
     assert float(np.max(mu)) == pytest.approx(res.peak, rel=1e-6)
     assert res.controller.nstates == K0.nstates
+
+
+# ------------------------------------------------------------------ trust-region minimax (mubounds.synthesis.minimax)
+
+def _loop_point(seed=3):
+    from mubounds.synthesis.direct import _Loop
+    from mubounds.synthesis.hinf import hinfsyn_bisect
+    from tests.test_dkit import distillation_plant
+    P = distillation_plant()
+    K = hinfsyn_bisect(P, 2, 2, gmin=0, gmax=50, tol=0.5).controller
+    om = np.array([0.0, 0.05, 0.7])
+    return P, K, _Loop(P, 2, 2, om), om
+
+
+def test_cluster_model_is_the_first_order_change_of_the_top_eigenvalues():
+    """λ_max(Λ + H(dΘ, ds, dh)) of the full cluster equals the perturbed top eigenvalue of the D,G pencil to
+    second order in the step (controller entries and scalings, checked separately)."""
+    from mubounds.synthesis.direct import _block_scalings, _JointBound
+    from mubounds.synthesis.minimax import cluster_model
+    blk = [[-1, 0], [-1, 0], [2, 2]]
+    s = as_structure(blk)
+    P, K, loop, om = _loop_point()
+    n = K.nstates
+    A, B, C, D = (np.array(X, float) for X in (K.A, K.B, K.C, K.D))
+    M, L, R, PhiB = loop.response(A, B, C, D, parts=True)
+    CPhi = np.linalg.solve((loop.jw[:, None, None] * np.eye(n) - A[None]).transpose(0, 2, 1),
+                           np.broadcast_to(C.T, (om.size, n, 2)).astype(complex)).transpose(0, 2, 1)
+    lp, h = _block_scalings(mu_upper(M, s), s)
+    rng = np.random.default_rng(0)
+    # away from the LMI optimum (where the top eigenvalue is stationary in the scalings)
+    lp, h = lp + 0.2 * rng.standard_normal(lp.shape), h + 0.2 * rng.standard_normal(h.shape)
+    lp[:, -1] = 0.0
+    jb = _JointBound(s)
+    Th = np.block([[A, B], [C, D]])
+    real = [i for i, b in enumerate(s.blocks) if b.is_real]
+    for k in range(om.size):
+        lam, HK, HS = cluster_model(s, M[k], L[k], R[k], PhiB[k], CPhi[k], lp[k], h[k], s.m)
+        top = jb(M[k:k + 1], lp[k:k + 1], h[k:k + 1], 1)[0][0, -1]
+        assert lam[0] == pytest.approx(top, rel=1e-12)
+        dT = rng.standard_normal(Th.shape) * (np.abs(Th) + 1e-3)
+        ds = rng.standard_normal(HS.shape[-1])
+        errs = {"K": [], "S": []}
+        for eps in (1e-4, 1e-5):
+            T2 = Th + eps * dT
+            M2 = loop.response(T2[:n, :n], T2[:n, n:], T2[n:, :n], T2[n:, n:])
+            exact = jb(M2[k:k + 1], lp[k:k + 1], h[k:k + 1], 1)[0][0, -1] - top
+            model = np.linalg.eigvalsh(np.diag(lam) + eps * np.einsum("pqab,ab->pq", HK, dT))[-1] - top
+            errs["K"].append((abs(model - exact), abs(exact)))
+            lp2, h2 = lp[k].copy(), h[k].copy()
+            lp2[:len(s) - 1] += eps * ds[:len(s) - 1]
+            h2[real] += eps * ds[len(s) - 1:]
+            exact = jb(M[k:k + 1], lp2[None], h2[None], 1)[0][0, -1] - top
+            model = np.linalg.eigvalsh(np.diag(lam) + eps * (HS @ ds))[-1] - top
+            errs["S"].append((abs(model - exact), abs(exact)))
+        for (e1, x1), (e2, x2) in errs.values():
+            # first order: the model's error falls like eps² (here ×100 per decade), the change like eps
+            assert e2 <= 1e-2 * x2 + 1e-12 and (e2 <= 0.05 * e1 or e2 <= 1e-12)
+
+
+def test_minimax_synthesis_beats_complex_dk_against_real_gain_uncertainty():
+    """Distillation column with its input gains taken as *real*: the complex D-K controller's mixed μ is
+    ≥ its certified lower bound (≈ 1.042); the minimax synthesis from it has a whole-axis certified upper
+    bound below that (≈ 0.98): a proven gain of the real structure in the synthesis, not a bound artefact."""
+    from mubounds import mu_peak
+    from mubounds.synthesis import dk_iteration
+    from mubounds.synthesis.minimax import mixed_mu_minimax
+    from tests.test_dkit import DIST_BLK, distillation_plant
+    blk = [[-1, 0], [-1, 0], [2, 2]]
+    P = distillation_plant()
+    K0 = dk_iteration(P, DIST_BLK, 2, 2, np.logspace(-4, 2, 30), iterations=2, fit_orders=(0, 1, 2, 3),
+                      verbose=False).controller
+    before = mu_peak(lower_lft(P, K0), blk)
+    om = np.r_[0.0, np.logspace(-4, 2, 40)]
+    res = mixed_mu_minimax(P, blk, 2, 2, K0, om, iterations=8)
+    assert res.controller.nstates == K0.nstates
+    assert np.all(np.linalg.eigvals(lower_lft(P, res.controller).A).real < 0)
+    assert [r.peak for r in res.records if r.accepted] == sorted(
+        [r.peak for r in res.records if r.accepted], reverse=True)
+    grid = mu_upper(frequency_response(lower_lft(P, res.controller), om), blk).value
+    assert float(np.max(grid)) == pytest.approx(res.peak, rel=1e-6)
+    after = mu_peak(lower_lft(P, res.controller), blk)
+    assert before.complete and after.complete
+    assert after.upper < before.lower - 0.03
+    assert after.lower <= after.upper
+
+
+def test_minimax_input_checks():
+    from mubounds.errors import MuInputError
+    from mubounds.synthesis.minimax import mixed_mu_minimax
+    from tests.test_dkit import distillation_plant
+    P = distillation_plant()
+    K0 = control_static_gain()
+    om = np.logspace(-2, 1, 5)
+    with pytest.raises(MuInputError, match="blk"):
+        mixed_mu_minimax(P, [[-1, 0], [2, 2]], 2, 2, K0, om)
+    with pytest.raises(MuInputError, match="iterations"):
+        mixed_mu_minimax(P, [[-1, 0], [-1, 0], [2, 2]], 2, 2, K0, om, iterations=0)
+    with pytest.raises(MuInputError, match="omega"):
+        mixed_mu_minimax(P, [[-1, 0], [-1, 0], [2, 2]], 2, 2, K0, [-1.0])
+    with pytest.raises(MuInputError, match="stabilise"):
+        mixed_mu_minimax(P, [[-1, 0], [-1, 0], [2, 2]], 2, 2, K0, om)
+
+
+def control_static_gain():
+    import control
+    return control.ss([], [], [], -np.eye(2))    # positive feedback of the error: unstable loop

@@ -128,7 +128,7 @@ def _refined_peaks(A, B, C, D, s, grid, ups, uopts) -> list:
     return out
 
 
-def mu_peak(sys, blk, omega_range=(0.0, np.inf), *, eps: float = 2e-3, max_intervals: int = 400,
+def mu_peak(sys, blk, omega_range=(0.0, np.inf), *, eps: float = 2e-3, max_intervals: int = 2000,
             time_limit: float | None = None, lower: bool = True, seed: int = 0, check_stability: bool = True,
             upper_options: dict | None = None) -> PeakCertificate:
     r"""The μ upper bound of a stable continuous-time system valid for every ω in ``omega_range``.

@@ -6,8 +6,9 @@ before it).
 * :mod:`.dscalings` — per-block D-scalings from μ certificates, their fits per block, the scaled plant.
 * :mod:`.reduction` — balanced truncation of a controller and its closed-loop peak μ.
 * :mod:`.dk` — complex D-K iteration (the K-step, the loop, its records).
-* :mod:`.mixed` — mixed real/complex D,G-K iteration; :mod:`.direct` — direct descent of the mixed bound
-  over the controller (what made the shuttle's k_mu).
+* :mod:`.mixed` — mixed real/complex D,G-K iteration; :mod:`.direct` — direct descent of a smoothed maximum
+  of the mixed bound over the controller; :mod:`.minimax` — trust-region minimax steps on the eigenvalue
+  clusters of the mixed bound (what makes the shuttle's k_mu).
 """
 
 from .hinf import (HinfResult, HinfStep, HinfSynthesisError, default_omega, hinf_fixed_gamma, hinfsyn_bisect,
@@ -17,6 +18,7 @@ from .dscalings import block_scalings, fit_scalings, scaled_plant
 from .reduction import ReductionStep, balanced_truncation, reduce_controller
 from .dk import DKRecord, DKResult, dk_iteration
 from .direct import DescentRecord, DescentResult, fixed_scaling_bound, mixed_mu_descent
+from .minimax import cluster_model, mixed_mu_minimax
 from .mixed import (DGKRecord, DGKResult, ShiftFit, dgk_iteration, fit_shift, mixed_scaled_plant,
                     mixed_scalings, mixed_structure)
 
@@ -27,4 +29,5 @@ __all__ = [
     "ReductionStep", "balanced_truncation", "reduce_controller", "DKRecord", "DKResult", "dk_iteration",
     "DescentRecord", "DescentResult", "fixed_scaling_bound", "mixed_mu_descent", "DGKRecord", "DGKResult",
     "ShiftFit", "dgk_iteration", "fit_shift", "mixed_scaled_plant", "mixed_scalings", "mixed_structure",
+    "cluster_model", "mixed_mu_minimax",
 ]
