@@ -144,7 +144,7 @@ class Doc:
     def latex(self) -> str:
         out = [r"\documentclass[10pt,a4paper]{article}",
                r"\usepackage[T1]{fontenc}",
-               r"\usepackage{lmodern}",  # scalable fonts (T1 Computer Modern would be bitmaps)
+               r"\IfFileExists{lmodern.sty}{\usepackage{lmodern}}{}",  # scalable fonts, if installed
                r"\usepackage[margin=2cm]{geometry}",
                r"\usepackage{graphicx}",
                r"\usepackage{amsmath}",

@@ -33,7 +33,7 @@ MAX_BODY_PAGES = 15
 MAX_BODY_WORDS = 6000
 BODY_END_LABEL = "body-end"
 
-DEBIAN_PACKAGES = ("texlive-latex-base", "texlive-latex-recommended", "texlive-latex-extra")
+DEBIAN_PACKAGES = ("texlive-latex-base", "texlive-latex-recommended", "texlive-latex-extra", "lmodern")
 INSTALL_HINT = (
     "report.pdf needs LaTeX (pdflatex or latexmk), which is not on PATH. On Debian/Ubuntu install it with\n"
     f"    sudo apt-get install {' '.join(DEBIAN_PACKAGES)}\n"

@@ -28,7 +28,7 @@ GUIDE = {"rp_k_mu": 1.22, "rp_k_x": 1.56, "rs_real_k_h": 0.66, "rp_k_h": 14.0, "
 DESIGN = {"k_h": "H∞ design without the uncertainty channels (the guide's recipe)",
           "k_x": "complex D-K iteration for a reduced aero-uncertainty level (trade-off)",
           "k_mu_complex": "complex D-K iteration (aero parameters treated as complex)",
-          "k_mu": "mixed μ-synthesis: trust-region minimax on the real-aero RP bound from k_mu_complex",
+          "k_mu": "mixed μ-synthesis (real aero parameters) from k_mu_complex",
           RESYNTH: "k_h's H∞ design repeated on each case's plant"}
 #: the report's figures (keys of experiments.figures.report_figures), in the order they appear
 FIGURE_ORDER = ("original_mu", "wcperf", "actuators", "delay", "slow", "step")

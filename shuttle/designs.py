@@ -49,6 +49,7 @@ from mubounds.errors import MuSolverWarning
 from mubounds.synthesis.hinf import frequency_response
 
 from .actuators import ActuatorCase, get_case
+from .simulation import sampled_loop_constraints, sampled_loop_radius
 from .interconnection import (CL_PERF_IN, CL_PERF_OUT, CL_PERT, CONTROLS, MEASUREMENTS, NCON, NMEAS,
                               closed_loop, olic)
 
@@ -282,12 +283,22 @@ MIXED_OMEGA = np.r_[0.0, np.logspace(-5, 3.5, 200)]
 #: The stages that make the stored k_mu, in order, each from the previous one's controller: trust-region
 #: minimax steps on the eigenvalue-cluster model (:func:`mubounds.synthesis.minimax.mixed_mu_minimax`), first
 #: modelling the 150 highest points within 5 % of the peak, then every point within 5 % (the optimum is
-#: flat over four decades of ω, so late steps need them all). Why not the direct descent: docs/decisions/0016.
+#: flat over four decades of ω, so late steps need them all). ``sampled_stable``: every accepted controller
+#: keeps the 20 Hz sampled-data loop of the time responses stable, nominal and at the 2⁹ corners of the aero
+#: box (:func:`shuttle.simulation.sampled_loop_radius`), and each step keeps the linearised moduli of the
+#: loop's slowest-decaying eigenvalues (nominal and the 4 worst corners) ≤ 0.9999
+#: (:func:`shuttle.simulation.sampled_loop_constraints`). Why this method: docs/decisions/0016.
 MIXED_STAGES = (
-    {"method": "minimax", "iterations": 60, "band": 0.05, "max_points": 150, "radius": 0.01},
-    {"method": "minimax", "iterations": 40, "band": 0.05, "max_points": 250, "radius": 0.04},
+    {"method": "minimax", "iterations": 60, "band": 0.05, "max_points": 150, "radius": 0.01,
+     "sampled_stable": True},
+    {"method": "minimax", "iterations": 40, "band": 0.05, "max_points": 250, "radius": 0.04,
+     "sampled_stable": True},
 )
 _MIXED_METHODS = {"minimax": "mixed_mu_minimax", "descent": "mixed_mu_descent"}
+
+
+def _labelled(K: control.StateSpace) -> control.StateSpace:
+    return control.ss(K.A, K.B, K.C, K.D, inputs=list(MEASUREMENTS), outputs=list(CONTROLS))
 
 
 def design_k_mu_mixed(case: "str | ActuatorCase" = "original", *, start: control.StateSpace | None = None,
@@ -319,7 +330,12 @@ def design_k_mu_mixed(case: "str | ActuatorCase" = "original", *, start: control
         method = st.pop("method", "minimax")
         if method not in _MIXED_METHODS:
             raise ValueError(f"stage {k}: method must be one of {sorted(_MIXED_METHODS)}, got {method!r}")
-        res = getattr(synthesis, _MIXED_METHODS[method])(P, RP_BLK, NMEAS, NCON, K, omega, **st)
+        kw = dict(st)
+        if kw.pop("sampled_stable", False):
+            # the 20 Hz implementation must stay stable: the continuous analysis cannot see it (decision 0016)
+            kw["constraint"] = lambda Kc: sampled_loop_radius(_labelled(Kc), case) < 1.0
+            kw["linear_constraints"] = lambda Kc: sampled_loop_constraints(_labelled(Kc), case)
+        res = getattr(synthesis, _MIXED_METHODS[method])(P, RP_BLK, NMEAS, NCON, K, omega, **kw)
         K = res.controller
         stage_records.append({"method": method, "settings": st, "initial_grid_peak": res.initial_peak,
                               "grid_peak": res.peak, "accepted_steps": sum(r.accepted for r in res.records),
@@ -357,6 +373,7 @@ def design_k_mu_mixed(case: "str | ActuatorCase" = "original", *, start: control
         "certified_RP_omega": float(cert.omega),
         "certified_complete": bool(cert.complete),
         "certified_intervals": int(len(cert.intervals)),
+        "sampled_loop_radius": sampled_loop_radius(K, case),
         "reduced_order": int(K.nstates),
         "gamma": None,
     }

@@ -23,12 +23,14 @@ import control
 import numpy as np
 
 from mubounds.errors import MuInputError
-from mubounds.simulation import SimulationResult, simulate_continuous, simulate_sampled_data
+from mubounds.simulation import (SimulationResult, sampled_data_eigen_gradients, sampled_data_radius,
+                                 simulate_continuous, simulate_sampled_data, upper_lft_constant)
 
 from .actuators import ActuatorCase, get_case
 from .interconnection import NCON, NMEAS, olsim
 
 __all__ = ["BADPERTZ", "BADPERTZMU", "PLANT_RATE", "CONTROLLER_RATE", "StepResponse", "StepMetrics",
+           "sampled_loop_radius", "sampled_loop_constraints",
            "step_response", "step_metrics"]
 
 BADPERTZ = np.array([1, 1, 1, -0.87, 1, 1, -0.28, -1, -1], dtype=float)
@@ -145,6 +147,43 @@ def step_response(controller, case: "str | ActuatorCase" = "original", delta=Non
         theta_rud=o("theta_rud"), theta_rud_dot=o("theta_rud_dot"), theta_rud_ddot=o("theta_rud_ddot"),
         u_ele=sim.u[0], u_rud=sim.u[1], t_samples=sim.t_samples, case=case.name, delta=d, amplitude=amp,
         sampled=bool(sampled), sim=sim)
+
+
+def sampled_loop_radius(controller, case: "str | ActuatorCase" = "original", *, vertices: bool = True) -> float:
+    """Largest spectral radius of the 20 Hz sampled-data loop (:data:`CONTROLLER_RATE`) of ``olsim(case)``
+    with ``controller``, nominal and, with ``vertices``, at each of the 2⁹ corners δ ∈ {−1, 1}⁹ of the aero
+    box (< 1: the loop the time responses simulate is stable there; a check, not a proof between corners)."""
+    case = get_case(case)
+    K = _controller(controller)
+    P = olsim(case)
+    rho = sampled_data_radius(P, K, CONTROLLER_RATE)
+    if vertices:
+        for signs in np.ndindex(*(2,) * N_PERT):
+            d = np.diag(2.0 * np.array(signs, float) - 1.0)
+            rho = max(rho, sampled_data_radius(upper_lft_constant(P, d), K, CONTROLLER_RATE))
+    return rho
+
+
+def sampled_loop_constraints(controller, case: "str | ActuatorCase" = "original", *, limit: float = 0.9999,
+                             threshold: float = 0.99, corners: int = 4):
+    """Linearisable form of :func:`sampled_loop_radius` for synthesis: ``(|λ| − limit, ∂|λ|/∂Θ)`` for the
+    20 Hz loop's eigenvalues of modulus ≥ ``threshold``, nominal and at the ``corners`` aero-box corners
+    with the largest radius (:func:`mubounds.simulation.sampled_data_eigen_gradients`)."""
+    case = get_case(case)
+    K = _controller(controller)
+    P = olsim(case)
+    plants = [P]
+    radii = []
+    for signs in np.ndindex(*(2,) * N_PERT):
+        Pv = upper_lft_constant(P, np.diag(2.0 * np.array(signs, float) - 1.0))
+        radii.append((sampled_data_radius(Pv, K, CONTROLLER_RATE), len(radii), Pv))
+    plants += [pv for _, _, pv in sorted(radii, key=lambda r: (-r[0], r[1]))[:corners]]
+    vals, grads = [], []
+    for Pk in plants:
+        m, g = sampled_data_eigen_gradients(Pk, K, CONTROLLER_RATE, threshold)
+        vals.append(m - limit)
+        grads.append(g)
+    return np.concatenate(vals), np.concatenate(grads)
 
 
 def _peak(x) -> float:

@@ -186,3 +186,63 @@ def test_step_metrics_nan_safe(nominal):
     assert math.isfinite(m.peak_ny)
     z = step_metrics(dataclasses.replace(nominal, amplitude=0.0))
     assert math.isnan(z.overshoot_pct) and math.isnan(z.settling_time)
+
+
+# ------------------------------------------------------------------ sampled-data loop stability
+
+def test_sampled_data_radius_closed_form_and_simulation():
+    """x' = a x + u, y = x, u = −k y held over T: x_{j+1} = (e^{aT} − k (e^{aT} − 1)/a) x_j. The radius is that
+    factor, and the simulated loop grows exactly when it exceeds 1 (a gain stable in continuous time, k > a,
+    is unstable sampled once k (e^{aT} − 1)/a > 1 + e^{aT})."""
+    from mubounds.simulation import sampled_data_radius
+    a, T = 0.5, 0.1
+    P = control.ss([[a]], [[1.0, 1.0]], [[1.0], [1.0]], [[0.0, 0.0], [0.0, 0.0]])   # w, u → z, y
+    e = math.exp(a * T)
+    for k in (1.0, 5.0, 25.0):
+        K = control.ss([], [], [], [[-k]])
+        expect = abs(e - k * (e - 1) / a)
+        assert sampled_data_radius(P, K, 1 / T) == pytest.approx(expect, rel=1e-12)
+        sim = simulate_sampled_data(P, K, 4.0, lambda t: np.array([1.0 if t < T else 0.0]),
+                                    nmeas=1, ncon=1, plant_rate=100.0, controller_rate=1 / T)
+        z = np.abs(np.asarray(sim.y)[0])
+        assert (z[-1] > z[len(z) // 2] * 10) == (expect > 1.0)
+    # a dynamic controller: its ZOH discretisation enters as in the simulation
+    K = control.ss([[-3.0]], [[1.0]], [[-4.0]], [[-2.0]])
+    rho = sampled_data_radius(P, K, 1 / T)
+    assert 0.0 < rho < 1.0
+    with pytest.raises(MuInputError):
+        sampled_data_radius(P, K, -1.0)
+
+
+def test_shuttle_sampled_loop_radius():
+    """k_mu_complex's 20 Hz loop is stable nominal and at the 2⁹ aero corners; k_h's is not at every corner
+    (it is not robustly stable against real aero perturbations even in continuous time: RS real μ 1.26)."""
+    from shuttle.simulation import sampled_loop_radius
+    assert sampled_loop_radius("k_mu_complex") < 1.0
+    assert sampled_loop_radius("k_h", vertices=False) < 1.0 < sampled_loop_radius("k_h")
+
+
+def test_sampled_data_eigen_gradients_match_finite_differences():
+    """∂|λ|/∂Θ of the sampled loop's eigenvalues (Fréchet derivative of the controller's ZOH exponential for
+    A_K, B_K; closed forms for C_K, D_K) against central differences along a random direction."""
+    from mubounds.simulation import sampled_data_eigen_gradients, sampled_data_radius
+    P = control.ss([[0.5, 1.0], [0.0, -2.0]], [[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [1.0, 0.3]],
+                   [[0.0, 0.0], [0.0, 0.0]])
+    A, B, C, D = np.array([[-3.0, 1.0], [-2.0, -1.0]]), np.array([[1.0], [0.5]]), np.array([[-4.0, 1.0]]), \
+        np.array([[-2.0]])
+    rate = 8.0
+    mods, grads = sampled_data_eigen_gradients(P, control.ss(A, B, C, D), rate, 0.0)
+    assert np.max(mods) == pytest.approx(sampled_data_radius(P, control.ss(A, B, C, D), rate), rel=1e-12)
+    Th = np.block([[A, B], [C, D]])
+    dT = np.random.default_rng(2).standard_normal(Th.shape)
+    eps = 1e-6
+    k = int(np.argmax(mods))
+
+    def top(T2):
+        return sampled_data_radius(P, control.ss(T2[:2, :2], T2[:2, 2:], T2[2:, :2], T2[2:, 2:]), rate)
+
+    num = (top(Th + eps * dT) - top(Th - eps * dT)) / (2 * eps)
+    assert np.sum(grads[k] * dT) == pytest.approx(num, rel=1e-5, abs=1e-9)
+    with pytest.raises(MuInputError, match="D22"):
+        sampled_data_eigen_gradients(control.ss([[-1.0]], [[1.0]], [[1.0]], [[1.0]]), control.ss(A, B, C, D),
+                                     rate, 0.5)

@@ -54,7 +54,7 @@ import scipy.signal
 from ..errors import MuInputError, MuTypeError
 
 __all__ = ["SimulationResult", "simulate_sampled_data", "simulate_continuous", "upper_lft_constant",
-           "discretize_zoh"]
+           "discretize_zoh", "sampled_data_radius", "sampled_data_eigen_gradients"]
 
 #: Relative tolerance on ``plant_rate / controller_rate`` being an integer, and on a discrete
 #: controller's ``dt`` matching ``1 / controller_rate``.
@@ -239,6 +239,92 @@ def discretize_zoh(a, b, h: float) -> tuple[np.ndarray, np.ndarray]:
     big[:n, :n], big[:n, n:] = a, b
     e = scipy.linalg.expm(big * h)
     return e[:n, :n], e[:n, n:]
+
+
+def sampled_data_radius(plant, controller, controller_rate: float) -> float:
+    r"""Spectral radius of the sampled-data loop of :func:`simulate_sampled_data` at ``T = 1/controller_rate``.
+
+    The plant (continuous; only its last ``K.ninputs`` outputs and ``K.noutputs`` inputs are used) is
+    discretised exactly for a control held over ``T`` (``Φ = e^{AT}``, ``Γ = ∫₀ᵀ e^{As} ds B₂``), the
+    controller as in the simulation (ZOH of its own dynamics, ``u_j = C_d ξ_j + D_d y_j``,
+    ``y_j = C₂ x_j + D₂₂ u_j``), giving ``[x; ξ]_{j+1} = A_cl [x; ξ]_j``. With the held input the state
+    between samples is a fixed linear map of the sample's, so the loop is stable iff ``ρ(A_cl) < 1``."""
+    P = _as_ss(plant, "plant")
+    K = _as_ss(controller, "controller")
+    if _is_discrete(P):
+        raise MuInputError("sampled_data_radius: the plant must be continuous")
+    T = 1.0 / _rate(controller_rate, "controller_rate")
+    nmeas, ncon = K.ninputs, K.noutputs
+    if nmeas > P.noutputs or ncon > P.ninputs:
+        raise MuInputError(f"controller ({ncon}×{nmeas}) does not fit a {P.noutputs}×{P.ninputs} plant")
+    a, b, c, d = _matrices(P)
+    b2, c2, d22 = b[:, -ncon:], c[-nmeas:], d[-nmeas:, -ncon:]
+    phi, gam = discretize_zoh(a, b2, T)
+    ak, bk, ck, dk = _matrices(K)
+    if _is_discrete(K):
+        akd, bkd = ak, bk
+    elif ak.size:
+        akd, bkd, _, _, _ = scipy.signal.cont2discrete((ak, bk, ck, dk), T, method="zoh")
+    else:
+        akd, bkd = ak, bk
+    loop = np.eye(ncon) - dk @ d22
+    if np.linalg.cond(loop) > 1e12:
+        raise MuInputError("I − D_K·D22 is singular: the sampled loop is ill-posed")
+    f = np.linalg.inv(loop)                  # u = f (C_d ξ + D_d C2 x)
+    g = np.eye(nmeas) + d22 @ f @ dk         # y = g C2 x + D22 f C_d ξ
+    acl = np.block([[phi + gam @ f @ dk @ c2, gam @ f @ ck],
+                    [bkd @ g @ c2, akd + bkd @ d22 @ f @ ck]]) if ak.size else phi + gam @ f @ dk @ c2
+    return float(np.max(np.abs(np.linalg.eigvals(acl)))) if acl.size else 0.0
+
+
+def sampled_data_eigen_gradients(plant, controller, controller_rate: float, threshold: float):
+    r"""The sampled-data loop's eigenvalues of modulus ≥ ``threshold`` (:func:`sampled_data_radius`) and the
+    gradients of their moduli with respect to the continuous controller's ``Θ = [[A_K, B_K], [C_K, D_K]]``.
+
+    With ``A_cl v = λ v``, ``wᴴ A_cl = λ wᴴ``: ``dλ = wᴴ dA_cl v / wᴴ v`` and ``d|λ| = Re(λ̄ dλ)/|λ|``. ``D_K`` and
+    ``C_K`` enter through ``Γ dD_K C₂`` and ``Γ dC_K``; ``A_K`` and ``B_K`` through ``(A_d, B_d)``, blocks of
+    ``Y = e^{ZT}``, ``Z = [[A_K, B_K], [0, 0]]``, whose derivative is the Fréchet derivative ``L(ZT, dZ T)``;
+    its adjoint ``L(ZᵀT, ·)`` gives all entries at once. Needs ``D₂₂ = 0`` and a continuous controller.
+    Returns ``(moduli (k,), gradients (k, n+ncon, n+nmeas))``."""
+    P = _as_ss(plant, "plant")
+    K = _as_ss(controller, "controller")
+    if _is_discrete(P) or _is_discrete(K):
+        raise MuInputError("sampled_data_eigen_gradients: plant and controller must be continuous")
+    T = 1.0 / _rate(controller_rate, "controller_rate")
+    nmeas, ncon = K.ninputs, K.noutputs
+    a, b, c, d = _matrices(P)
+    b2, c2, d22 = b[:, -ncon:], c[-nmeas:], d[-nmeas:, -ncon:]
+    if np.any(d22 != 0):
+        raise MuInputError("sampled_data_eigen_gradients needs D22 = 0 (no feedthrough from u to y)")
+    phi, gam = discretize_zoh(a, b2, T)
+    ak, bk, ck, dk = _matrices(K)
+    n = ak.shape[0]
+    Z = np.zeros((n + nmeas, n + nmeas))
+    Z[:n, :n], Z[:n, n:] = ak, bk
+    Y = scipy.linalg.expm(Z * T)
+    akd, bkd = Y[:n, :n], Y[:n, n:]
+    acl = np.block([[phi + gam @ dk @ c2, gam @ ck], [bkd @ c2, akd]])
+    lam, W, V = scipy.linalg.eig(acl, left=True, right=True)
+    keep = np.flatnonzero(np.abs(lam) >= threshold)
+    nx = phi.shape[0]
+    mods, grads = [], []
+    for i in keep:
+        v, w, li = V[:, i], W[:, i], lam[i]
+        vx, vxi, wx, wxi = v[:nx], v[nx:], w[:nx], w[nx:]
+        gx, yx = gam.T @ wx, c2 @ vx                     # Γᴴ w_x (Γ real), C₂ v_x
+        Gm = np.zeros((n + nmeas, n + nmeas), complex)
+        Gm[:n, :n] = np.outer(wxi, vxi.conj())
+        Gm[:n, n:] = np.outer(wxi, yx.conj())
+        H = (scipy.linalg.expm_frechet(Z.T * T, Gm.real, compute_expm=False)
+             + 1j * scipy.linalg.expm_frechet(Z.T * T, Gm.imag, compute_expm=False))
+        G = np.zeros((n + ncon, n + nmeas), complex)
+        G[:n, :n], G[:n, n:] = np.conj(H[:n, :n]) * T, np.conj(H[:n, n:]) * T
+        G[n:, :n] = np.outer(gx.conj(), vxi)
+        G[n:, n:] = np.outer(gx.conj(), yx)
+        dlam = G / (w.conj() @ v)
+        mods.append(abs(li))
+        grads.append(np.real(np.conj(li) * dlam) / abs(li))
+    return np.array(mods), (np.array(grads) if grads else np.zeros((0, n + ncon, n + nmeas)))
 
 
 def upper_lft_constant(plant, delta) -> control.StateSpace:

@@ -104,13 +104,14 @@ def cluster_model(s, M, L, R, Phi_B, C_Phi, lp, h, r: int):
     return lam, HK, HS
 
 
-def _step_sdp(models, peak2, yscale, ybox, sbox, prox):
+def _step_sdp(models, peak2, yscale, ybox, sbox, prox, lin=None):
     r"""Solve ``min t + ½ prox‖u‖²`` s.t. ``(Λ_k + H_k x)/peak² ⪯ t I`` for every model, ``x = box·u``,
     ``|u| ≤ 1``.
 
     ``models`` are ``(lam, HK_flat (r,r,N), HS (r,r,q))``; ``x = [y (N), the scalings of each model (q_k)]``
     with ``dΘ = y · yscale``; the variables are normalised by their boxes so that a stiff parameter's tiny box
-    does not make the problem ill-conditioned. Returns ``(y, t)`` or ``None`` if Clarabel fails."""
+    does not make the problem ill-conditioned. ``lin = (G, c)``: linear constraints ``c + G·dΘ ≤ 0``.
+    Returns ``(y, t)`` or ``None`` if Clarabel fails."""
     import clarabel
 
     N = yscale.size
@@ -134,10 +135,16 @@ def _step_sdp(models, peak2, yscale, ybox, sbox, prox):
     nb = nv - 1
     Ibox = sp.identity(nb, format="csr")
     Abox = sp.hstack([sp.vstack([Ibox, -Ibox]), sp.csr_matrix((2 * nb, 1))])
-    A = sp.vstack([sp.csr_matrix(np.vstack(blocks)), Abox]).tocsc()
+    extra_A, extra_b = [], []
+    if lin is not None and len(lin[1]):
+        G, c = lin
+        rows = np.zeros((len(c), nv))
+        rows[:, :N] = G.reshape(len(c), N) * (yscale * ybox)
+        extra_A, extra_b = [sp.csr_matrix(rows)], [-np.asarray(c, float)]
+    A = sp.vstack([sp.csr_matrix(np.vstack(blocks)), Abox] + extra_A).tocsc()
     A.eliminate_zeros()                                                    # stored zeros misled Clarabel 0.11
-    b = np.concatenate(rhs + [np.ones(2 * nb)])
-    cones.append(clarabel.NonnegativeConeT(2 * nb))
+    b = np.concatenate(rhs + [np.ones(2 * nb)] + extra_b)
+    cones.append(clarabel.NonnegativeConeT(2 * nb + sum(len(x) for x in extra_b)))
     P = sp.diags(np.r_[np.full(nb, prox), 0.0]).tocsc()
     q = np.zeros(nv)
     q[it] = 1.0
@@ -167,7 +174,7 @@ def mixed_mu_minimax(plant: control.StateSpace, blk, nmeas: int, ncon: int, K0: 
                      iterations: int = 40, radius: float = 0.01, min_radius: float = 1e-5,
                      band: float = 0.05, max_points: int = 150, cluster_tol: float = 0.02, cluster_max: int = 3,
                      scaling_box: float = 0.5, prox: float = 1e-3, sensitivity_box: bool = True,
-                     stability_margin: float = 1e-6,
+                     stability_margin: float = 1e-6, constraint=None, linear_constraints=None,
                      mu_options: dict | None = None, certify: bool = False, callback=None) -> DescentResult:
     r"""Minimise the grid peak of the mixed μ upper bound of ``F_l(plant, K)`` over the state-space entries
     of ``K`` by trust-region steps on the eigenvalue-cluster model (module docstring), from the
@@ -184,6 +191,12 @@ def mixed_mu_minimax(plant: control.StateSpace, blk, nmeas: int, ncon: int, K0: 
     sensitivity_box : also bound each parameter's change by ``radius`` over its first-order effect on the
         modelled eigenvalues (relative to the peak²).
     prox : weight of the proximal term ``½ prox ‖x/box‖²`` (keeps the step unique).
+    constraint : optional ``constraint(K) -> bool`` every candidate must also satisfy (besides a stable
+        continuous closed loop), e.g. stability of the loop as it will be implemented; ``K0`` must satisfy it.
+    linear_constraints : optional ``linear_constraints(K) -> (c, G)`` with values ``c`` (k,) and gradients
+        ``G`` (k, n+ncon, n+nmeas) w.r.t. ``[[A_K, B_K], [C_K, D_K]]`` of smooth functions that must stay
+        ≤ 0: the step keeps their linearisation ≤ 0 (so that it moves along ``constraint`` instead of
+        being rejected by it).
     callback : called as ``callback(iteration, K, peak)`` after every accepted step.
     """
     t_start = time.perf_counter()
@@ -221,6 +234,8 @@ def mixed_mu_minimax(plant: control.StateSpace, blk, nmeas: int, ncon: int, K0: 
     theta = Theta.ravel().copy()
     if _closed_loop_abscissa(plant, *unpack(theta), nmeas, ncon) >= -stability_margin:
         raise MuInputError("mixed_mu_minimax: K0 does not stabilise the plant")
+    if constraint is not None and not constraint(_controller(K0, [np.array(m) for m in unpack(theta)])):
+        raise MuInputError("mixed_mu_minimax: K0 does not satisfy the constraint")
 
     def evaluate(th):
         M = loop.response(*unpack(th))
@@ -260,13 +275,22 @@ def mixed_mu_minimax(plant: control.StateSpace, blk, nmeas: int, ncon: int, K0: 
             # controller pole makes its A_K entries orders of magnitude stiffer than the matrix's RMS suggests
             sens = np.max(np.stack([np.sqrt(np.sum(np.abs(m[1]) ** 2, axis=(0, 1))) for m in models]), axis=0)
             ybox = np.minimum(ybox, r / np.maximum(sens * yscale / peak ** 2, 1e-300))
-        sol = _step_sdp(models, peak ** 2, yscale, ybox, sboxes, prox)
+        lin = None
+        if linear_constraints is not None:
+            c_val, c_grad = linear_constraints(_controller(K0, [np.array(m) for m in unpack(theta)]))
+            lin = (np.asarray(c_grad, float).reshape(len(c_val), -1), np.asarray(c_val, float))
+        sol = _step_sdp(models, peak ** 2, yscale, ybox, sboxes, prox, lin)
         new_peak, accepted, predicted, new_at = math.inf, False, math.nan, -1
         if sol is not None:
             y, tstar = sol
             predicted = peak * math.sqrt(max(tstar, 0.0))
             cand = theta + y * yscale
-            if _closed_loop_abscissa(plant, *unpack(cand), nmeas, ncon) < -stability_margin:
+            feasible = _closed_loop_abscissa(plant, *unpack(cand), nmeas, ncon) < -stability_margin
+            if feasible and constraint is not None:
+                feasible = bool(constraint(_controller(K0, [np.array(m) for m in unpack(cand)])))
+                if not feasible:
+                    log.info("  it %d: candidate violates the constraint", it)
+            if feasible:
                 mu_c, ub_c = evaluate(cand)
                 new_peak = float(np.max(mu_c))
                 new_at = int(np.argmax(mu_c))
