@@ -308,3 +308,32 @@ def test_minimax_input_checks():
 def control_static_gain():
     import control
     return control.ss([], [], [], -np.eye(2))    # positive feedback of the error: unstable loop
+
+
+def test_minimax_keeps_constraints():
+    """A constraint given both as a test and linearised (here: the feedthrough entry D_K[0, 0] may not rise)
+    holds for the returned controller, and the candidates were tested against it."""
+    from mubounds.synthesis.hinf import hinfsyn_bisect
+    from mubounds.synthesis.minimax import mixed_mu_minimax
+    from tests.test_dkit import distillation_plant
+    blk = [[-1, 0], [-1, 0], [2, 2]]
+    P = distillation_plant()
+    K0 = hinfsyn_bisect(P, 2, 2, gmin=0, gmax=50, tol=0.5).controller
+    n = K0.nstates
+    limit = float(np.asarray(K0.D)[0, 0])
+
+    def lin(K):
+        G = np.zeros((1, n + 2, n + 2))
+        G[0, n, n] = 1.0
+        return np.array([float(np.asarray(K.D)[0, 0]) - limit]), G
+
+    seen = []
+
+    def ok(K):
+        seen.append(float(np.asarray(K.D)[0, 0]))
+        return seen[-1] <= limit + 1e-9
+
+    om = np.r_[0.0, np.logspace(-3, 2, 25)]
+    res = mixed_mu_minimax(P, blk, 2, 2, K0, om, iterations=4, constraint=ok, linear_constraints=lin)
+    assert res.peak < res.initial_peak
+    assert float(np.asarray(res.controller.D)[0, 0]) <= limit + 1e-9 and len(seen) >= 2
