@@ -174,7 +174,7 @@ def make_k_h(case: "str | ActuatorCase" = "original") -> tuple[control.StateSpac
 
 
 def make_k_mu(case: "str | ActuatorCase" = "original") -> tuple[control.StateSpace, dict]:
-    """Design ``k_mu`` (mixed μ-synthesis by direct descent from ``k_mu_complex``,
+    """Design ``k_mu`` (mixed μ-synthesis by trust-region minimax from ``k_mu_complex``,
     :func:`shuttle.designs.design_k_mu_mixed`) with provenance."""
     from .designs import make_k_mu_mixed as _make
     return _make(case)
