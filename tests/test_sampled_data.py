@@ -212,6 +212,8 @@ def test_sampled_data_radius_closed_form_and_simulation():
     assert 0.0 < rho < 1.0
     with pytest.raises(MuInputError):
         sampled_data_radius(P, K, -1.0)
+    with pytest.raises(MuInputError, match="dt"):                  # a discrete controller at another rate
+        sampled_data_radius(P, control.ss([[0.5]], [[1.0]], [[-4.0]], [[-2.0]], 0.2), 1 / T)
 
 
 def test_shuttle_sampled_loop_radius():

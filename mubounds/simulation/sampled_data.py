@@ -241,6 +241,25 @@ def discretize_zoh(a, b, h: float) -> tuple[np.ndarray, np.ndarray]:
     return e[:n, :n], e[:n, n:]
 
 
+def _discrete_controller(K, T: float, controller_rate: float, d22: np.ndarray):
+    """``(A_d, B_d, C_K, D_K, (I − D_K D22)⁻¹)`` of the controller as the sampled loop runs it: a continuous
+    one ZOH-discretised at ``T``, a discrete one as given (its ``dt`` must be ``T``)."""
+    ak, bk, ck, dk = _matrices(K)
+    if _is_discrete(K):
+        if K.dt is True or not math.isclose(float(K.dt), T, rel_tol=RATE_RTOL):
+            raise MuInputError(f"discrete controller has dt = {K.dt}, but controller_rate = "
+                               f"{controller_rate:g} Hz needs dt = {T:g} s")
+        akd, bkd = ak, bk
+    elif K.nstates:
+        akd, bkd, _, _, _ = scipy.signal.cont2discrete((ak, bk, ck, dk), T, method="zoh")
+    else:
+        akd, bkd = ak, bk
+    loop = np.eye(dk.shape[0]) - dk @ d22
+    if np.linalg.cond(loop) > 1e12:
+        raise MuInputError("I − D_K·D22 is singular: the sampled loop is ill-posed")
+    return akd, bkd, ck, dk, np.linalg.inv(loop)
+
+
 def sampled_data_radius(plant, controller, controller_rate: float) -> float:
     r"""Spectral radius of the sampled-data loop of :func:`simulate_sampled_data` at ``T = 1/controller_rate``.
 
@@ -260,20 +279,10 @@ def sampled_data_radius(plant, controller, controller_rate: float) -> float:
     a, b, c, d = _matrices(P)
     b2, c2, d22 = b[:, -ncon:], c[-nmeas:], d[-nmeas:, -ncon:]
     phi, gam = discretize_zoh(a, b2, T)
-    ak, bk, ck, dk = _matrices(K)
-    if _is_discrete(K):
-        akd, bkd = ak, bk
-    elif ak.size:
-        akd, bkd, _, _, _ = scipy.signal.cont2discrete((ak, bk, ck, dk), T, method="zoh")
-    else:
-        akd, bkd = ak, bk
-    loop = np.eye(ncon) - dk @ d22
-    if np.linalg.cond(loop) > 1e12:
-        raise MuInputError("I − D_K·D22 is singular: the sampled loop is ill-posed")
-    f = np.linalg.inv(loop)                  # u = f (C_d ξ + D_d C2 x)
+    akd, bkd, ck, dk, f = _discrete_controller(K, T, controller_rate, d22)   # u = f (C_d ξ + D_d C2 x)
     g = np.eye(nmeas) + d22 @ f @ dk         # y = g C2 x + D22 f C_d ξ
     acl = np.block([[phi + gam @ f @ dk @ c2, gam @ f @ ck],
-                    [bkd @ g @ c2, akd + bkd @ d22 @ f @ ck]]) if ak.size else phi + gam @ f @ dk @ c2
+                    [bkd @ g @ c2, akd + bkd @ d22 @ f @ ck]]) if akd.size else phi + gam @ f @ dk @ c2
     return float(np.max(np.abs(np.linalg.eigvals(acl)))) if acl.size else 0.0
 
 
@@ -441,20 +450,7 @@ def simulate_sampled_data(plant, controller, t_final: float,
     d1, d2 = d[:nz], d[nz:]
     d21, d22 = d2[:, :nw], d2[:, nw:]
 
-    ak, bk, ck, dk = _matrices(K)
-    if _is_discrete(K):
-        if K.dt is True or not math.isclose(float(K.dt), T, rel_tol=RATE_RTOL):
-            raise MuInputError(f"discrete controller has dt = {K.dt}, but controller_rate = "
-                               f"{controller_rate:g} Hz needs dt = {T:g} s")
-        akd, bkd = ak, bk
-    elif nk:
-        akd, bkd, _, _, _ = scipy.signal.cont2discrete((ak, bk, ck, dk), T, method="zoh")
-    else:
-        akd, bkd = ak, bk
-    loop = np.eye(ncon) - dk @ d22
-    if np.linalg.cond(loop) > 1e12:
-        raise MuInputError("I − D_K·D22 is singular: the sampled loop is ill-posed")
-    f = np.linalg.inv(loop)
+    akd, bkd, ck, dk, f = _discrete_controller(K, T, controller_rate, d22)
 
     w = _inputs(inputs, t, nw)
     x = _x0(x0, n, "x0")

@@ -222,6 +222,23 @@ def _closed_loop_abscissa(plant, ak, bk, ck, dk, nmeas, ncon) -> float:
     return float(np.max(np.linalg.eigvals(cl.A).real)) if cl.nstates else -math.inf
 
 
+def _checked_structure(plant, blk, nmeas: int, ncon: int):
+    """The block structure of ``blk``, checked against the plant's exogenous channels."""
+    s = as_structure(blk)
+    nz, nw = plant.noutputs - nmeas, plant.ninputs - ncon
+    if (nz, nw) != (s.p, s.m):
+        raise MuInputError(f"plant has {nz} errors × {nw} disturbances but blk needs {s.p} × {s.m}")
+    return s
+
+
+def _matrix_scales(mats) -> list[float]:
+    """Parameter scale of each controller matrix: its RMS entry (a zero matrix, e.g. D, takes 0.1 × the
+    others' largest)."""
+    rms = [float(np.sqrt(np.mean(m ** 2))) if m.size else 0.0 for m in mats]
+    typical = max(rms) if max(rms) > 0 else 1.0
+    return [r if r > 0 else 0.1 * typical for r in rms]
+
+
 @dataclass(frozen=True)
 class DescentRecord:
     """One outer iteration: the grid peak of the mixed bound before/after, the trust radius, accepted?"""
@@ -280,10 +297,7 @@ def mixed_mu_descent(plant: control.StateSpace, blk, nmeas: int, ncon: int, K0: 
     callback : called as ``callback(iteration, K, peak)`` after every accepted step.
     """
     t_start = time.perf_counter()
-    s = as_structure(blk)
-    nz, nw = plant.noutputs - nmeas, plant.ninputs - ncon
-    if (nz, nw) != (s.p, s.m):
-        raise MuInputError(f"plant has {nz} errors × {nw} disturbances but blk needs {s.p} × {s.m}")
+    s = _checked_structure(plant, blk, nmeas, ncon)
     omega = np.asarray(omega, float).ravel()
     mu_options = dict(mu_options or {})
     loop = _Loop(plant, nmeas, ncon, omega)
@@ -293,10 +307,7 @@ def mixed_mu_descent(plant: control.StateSpace, blk, nmeas: int, ncon: int, K0: 
     shapes = [m.shape for m in mats]
     sizes = [m.size for m in mats]
     offs = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
-    # parameter scale per matrix: RMS entry (D may be zero: use the others' typical size)
-    rms = [float(np.sqrt(np.mean(m ** 2))) if m.size else 1.0 for m in mats]
-    typical = max(r for r in rms if r > 0) if any(r > 0 for r in rms) else 1.0
-    scale = np.concatenate([np.full(m.size, r if r > 0 else 0.1 * typical) for m, r in zip(mats, rms)])
+    scale = np.concatenate([np.full(m.size, r) for m, r in zip(mats, _matrix_scales(mats))])
 
     def unpack(th):
         return [th[offs[i]:offs[i + 1]].reshape(shapes[i]) for i in range(4)]

@@ -39,11 +39,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import MuInputError
-from ..structure import as_structure
 from ..upper import mu_upper
 from ..upper._lmi_model import real_symmetric_stack, svec
-from .direct import (DescentRecord, DescentResult, _block_scalings, _closed_loop_abscissa, _controller,
-                     _JointBound, _Loop)
+from .direct import (DescentRecord, DescentResult, _block_scalings, _checked_structure, _closed_loop_abscissa,
+                     _controller, _JointBound, _Loop, _matrix_scales)
 from .hinf import lower_lft
 
 __all__ = ["cluster_model", "mixed_mu_minimax"]
@@ -200,10 +199,7 @@ def mixed_mu_minimax(plant: control.StateSpace, blk, nmeas: int, ncon: int, K0: 
     callback : called as ``callback(iteration, K, peak)`` after every accepted step.
     """
     t_start = time.perf_counter()
-    s = as_structure(blk)
-    nz, nw = plant.noutputs - nmeas, plant.ninputs - ncon
-    if (nz, nw) != (s.p, s.m):
-        raise MuInputError(f"plant has {nz} errors × {nw} disturbances but blk needs {s.p} × {s.m}")
+    s = _checked_structure(plant, blk, nmeas, ncon)
     for name, val in (("iterations", iterations), ("max_points", max_points), ("cluster_max", cluster_max)):
         if not isinstance(val, (int, np.integer)) or val < 1:
             raise MuInputError(f"{name} must be a positive integer, got {val!r}")
@@ -221,10 +217,8 @@ def mixed_mu_minimax(plant: control.StateSpace, blk, nmeas: int, ncon: int, K0: 
     parts = [(slice(0, n), slice(0, n)), (slice(0, n), slice(n, None)), (slice(n, None), slice(0, n)),
              (slice(n, None), slice(n, None))]
     scale_m = np.zeros_like(Theta)
-    rms = [float(np.sqrt(np.mean(Theta[a, b] ** 2))) if Theta[a, b].size else 0.0 for a, b in parts]
-    typical = max(rms) if max(rms) > 0 else 1.0
-    for (a, b), r_ in zip(parts, rms):
-        scale_m[a, b] = r_ if r_ > 0 else 0.1 * typical
+    for (a, b), r_ in zip(parts, _matrix_scales([Theta[a, b] for a, b in parts])):
+        scale_m[a, b] = r_
     yscale = scale_m.ravel()
 
     def unpack(th):
