@@ -14,7 +14,7 @@ LAYERS = [
     ["errors", "structure", "validation"],
     ["certificate", "duality", "balancing", "results"],
     ["frequency", "peak_search", "parallel", "upper", "lower"],
-    ["axis", "sweep", "bnb", "wcperf"],
+    ["axis", "sweep", "bnb", "wcperf", "sampled"],
     ["synthesis", "simulation"],
 ]
 ORDER = {name: k for k, name in enumerate(n for layer in LAYERS for n in layer)}

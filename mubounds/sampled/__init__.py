@@ -1,0 +1,285 @@
+r"""Robust stability and damping of a sampled-data loop over a box of real parameters.
+
+A continuous plant with real parameters pulled out as an LFT, a discrete controller at period ``T`` (ideal
+sampler, zero-order hold, optional computation delay): :func:`sampled_loop` (``_loop``) builds the one-period
+matrix ``A_cl(δ)``, which is analytic but not rational in δ. Over a sub-box a first-order model with a
+certified remainder (``_taylor``) and an eigenvalue enclosure (``_enclosure``: Gershgorin in the centre's
+eigenvector coordinates, zonotopes of the first-order eigenvalue motion) prove that **every** δ of the box has
+all eigenvalues in the unit disk (or damping ≥ ζ); branch and bound splits boxes that fail. The other end is a
+found δ (``_search``) whose loop is checked exactly.
+
+* :func:`sampled_stability_margin`: the bracket ``lower ≤ α* ≤ upper`` on the largest box scale α for which
+  every ``|δ_k| ≤ α`` gives a stable loop; ``upper`` comes with its destabilising δ.
+* :func:`sampled_damping`: ``ζ_cert ≤ ζ_min ≤ ζ_found`` over the box for the modes above a frequency.
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MuInputError
+from ._enclosure import eigen_model, enclose
+from ._loop import SampledLoop, sampled_loop
+from ._search import mode_damping, worst_damping, worst_radius
+
+__all__ = ["SampledLoop", "sampled_loop", "BoxCertificate", "StabilityMargin", "DampingBound",
+           "certify_box", "sampled_stability_margin", "sampled_damping", "mode_damping"]
+
+log = logging.getLogger(__name__)
+
+#: Required room in the certificates: every enclosure ≤ 1 − RADIUS_ROOM in modulus.
+RADIUS_ROOM = 1e-10
+
+
+@dataclass(frozen=True)
+class BoxCertificate:
+    """The outcome of branch and bound on ``|δ_k| ≤ bound``. ``kind`` "stability" (claim: every eigenvalue of
+    every A_cl(δ) has modulus ≤ ``value`` < 1) or "damping" (claim: damping ≥ ``value`` for every mode with
+    natural frequency ≥ ``omega_min``). ``proved``: the claim holds on every leaf of ``leaves`` (centre,
+    half-width rows), which tile the box; when not proved, ``counterexample`` is a centre where the claim fails
+    exactly (or None when the node budget ran out first)."""
+
+    kind: str
+    bound: float
+    target: float
+    proved: bool
+    value: float
+    leaves: np.ndarray = field(repr=False)
+    nodes: int = 0
+    counterexample: np.ndarray | None = None
+    omega_min: float = 0.0
+    elapsed: float = 0.0
+
+
+def _box_value(loop, center, h, kind, omega_min):
+    encl = enclose(eigen_model(loop, center, h))
+    if kind == "stability":
+        return min(e.max_modulus() for e in encl)
+    return max(e.min_damping(loop.period, omega_min) for e in encl)
+
+
+def _point_value(loop, delta, kind, omega_min):
+    lam = np.linalg.eigvals(loop.matrix(delta))
+    if kind == "stability":
+        return float(np.abs(lam).max())
+    return float(mode_damping(lam, loop.period, omega_min).min(initial=1.0))
+
+
+def certify_box(loop: SampledLoop, bound: float, *, kind: str = "stability", target: float | None = None,
+                omega_min: float = 0.0, max_nodes: int = 4000) -> BoxCertificate:
+    r"""Branch and bound on ``|δ_k| ≤ bound``: prove ``max |λ(A_cl(δ))| < target`` (kind "stability",
+    default target ``1 − 1e-10``) or ``ζ(λ) ≥ target`` for every mode with ``|s| ≥ omega_min`` (kind
+    "damping"), for every δ of the box.
+
+    Each box is proved by its enclosure (see :mod:`._enclosure`) or split in two along the parameter with the
+    largest first-order spread; a box whose centre violates the claim exactly ends the search (a
+    counterexample). ``max_nodes`` bounds the boxes examined."""
+    t0 = time.perf_counter()
+    m = loop.n_params
+    if kind not in ("stability", "damping"):
+        raise MuInputError(f"kind must be 'stability' or 'damping', got {kind!r}")
+    if target is None:
+        target = 1.0 - RADIUS_ROOM if kind == "stability" else 0.0
+    ok = (lambda v: v <= target) if kind == "stability" else (lambda v: v >= target)
+    worst = -math.inf if kind == "stability" else math.inf
+    pick = max if kind == "stability" else min
+    stack = [(np.zeros(m), np.full(m, float(bound)))]
+    leaves, nodes = [], 0
+    while stack:
+        if nodes >= max_nodes:
+            return BoxCertificate(kind, bound, target, False, worst, np.array(leaves), nodes, None, omega_min,
+                                  time.perf_counter() - t0)
+        c, h = stack.pop()
+        nodes += 1
+        v = _box_value(loop, c, h, kind, omega_min)
+        if ok(v):
+            worst = pick(worst, v)
+            leaves.append(np.concatenate([c, h]))
+            continue
+        if not ok(_point_value(loop, c, kind, omega_min)):
+            return BoxCertificate(kind, bound, target, False, worst, np.array(leaves), nodes, c.copy(), omega_min,
+                                  time.perf_counter() - t0)
+        model = loop.model(c, h)
+        spread = np.array([np.abs(model.coef[k]).max() * h[k] for k in range(m)])
+        k = int(np.argmax(spread))
+        h2 = h.copy()
+        h2[k] /= 2
+        for sgn in (1.0, -1.0):
+            c2 = c.copy()
+            c2[k] += sgn * h2[k]
+            stack.append((c2, h2))
+    return BoxCertificate(kind, bound, target, True, worst, np.array(leaves), nodes, None, omega_min,
+                          time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class StabilityMargin:
+    """``lower ≤ α* ≤ upper``: every ``|δ_k| ≤ lower`` gives a stable sampled loop (``certificate``, proved
+    on every leaf), and ``delta`` (``max |δ_k| = upper``) gives spectral radius ``radius`` ≥ 1, checked.
+    ``upper = inf`` (``delta`` None) when no destabilising δ was found up to ``alpha_max``. ``status``:
+    "bracketed" (``upper ≤ (1 + rtol) lower``), "incomplete" (wider: the certificate's budget ran out), or
+    "unstable" (the nominal loop, ``lower = upper = 0``)."""
+
+    lower: float
+    upper: float
+    delta: np.ndarray | None
+    radius: float
+    status: str
+    certificate: BoxCertificate | None = field(repr=False, default=None)
+    elapsed: float = 0.0
+
+    def verify(self, loop: SampledLoop) -> bool:
+        """Re-check the destabilising δ exactly, and the certificate's leaves: each proved again, and together
+        they cover the box of ``lower`` (their volumes add up to it and each lies inside)."""
+        if self.delta is not None:
+            if not (_point_value(loop, self.delta, "stability", 0.0) >= 1.0
+                    and abs(np.max(np.abs(self.delta)) - self.upper) <= 1e-12 * max(1.0, self.upper)):
+                return False
+        if self.lower > self.upper:
+            return False
+        cert = self.certificate
+        if self.lower == 0.0:
+            return cert is None or not cert.proved or cert.bound == 0.0
+        return cert is not None and cert.proved and cert.bound >= self.lower and _leaves_prove(loop, cert)
+
+
+def _leaves_prove(loop, cert: BoxCertificate) -> bool:
+    m = loop.n_params
+    if cert.leaves.size == 0:
+        return False
+    c, h = cert.leaves[:, :m], cert.leaves[:, m:]
+    inside = np.all(np.abs(c) + h <= cert.bound * (1 + 1e-12))
+    volume = np.sum(np.prod(h / cert.bound, axis=1))
+    if not inside or abs(volume - 1.0) > 1e-9:
+        return False
+    ok = (lambda v: v <= cert.target) if cert.kind == "stability" else (lambda v: v >= cert.target)
+    return all(ok(_box_value(loop, ci, hi, cert.kind, cert.omega_min)) for ci, hi in zip(c, h))
+
+
+def _crossing(loop, direction, hi):
+    """Smallest scale t ∈ (0, hi] with ρ(A_cl(t·direction)) ≥ 1 on the ray (bisection; None if none at hi)."""
+    if loop.radius(hi * direction) < 1.0:
+        return None
+    lo = 0.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if loop.radius(mid * direction) >= 1.0:
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo <= 1e-9 * hi:
+            break
+    return hi
+
+
+def sampled_stability_margin(loop: SampledLoop, *, rtol: float = 0.01, alpha_max: float = 4.0,
+                             max_nodes: int = 4000) -> StabilityMargin:
+    r"""The bracket ``lower ≤ α* ≤ upper`` on the sampled-data robust-stability margin
+    ``α* = sup{α : ρ(A_cl(δ)) < 1 for every |δ_k| ≤ α}``.
+
+    ``upper``: the worst δ found on the box of ``alpha_max`` (corners, then ascent on ρ), scaled back along its
+    ray to where ρ = 1 (bisection), searched again at that scale; its loop is checked exactly.
+    ``lower``: :func:`certify_box` at ``upper / (1 + rtol)``, halved while the certificate fails (at most
+    ``max_nodes`` boxes each); ``status`` says whether the bracket is within ``rtol``."""
+    t0 = time.perf_counter()
+    m = loop.n_params
+    rho0 = loop.radius(np.zeros(m))
+    if rho0 >= 1.0:
+        return StabilityMargin(0.0, 0.0, np.zeros(m), rho0, "unstable", None, time.perf_counter() - t0)
+    upper, delta = math.inf, None
+    scale = float(alpha_max)
+    for _ in range(3):
+        d, r = worst_radius(loop, scale)
+        if r < 1.0 or not np.any(d):
+            break
+        direction = d / np.max(np.abs(d))
+        t = _crossing(loop, direction, float(np.max(np.abs(d))))
+        if t is None or t >= upper:
+            break
+        upper, delta = t, t * direction
+        scale = upper
+    radius = loop.radius(delta) if delta is not None else math.nan
+    trial = upper / (1 + rtol) if math.isfinite(upper) else float(alpha_max)
+    cert = None
+    for _ in range(12):
+        cert = certify_box(loop, trial, max_nodes=max_nodes)
+        if cert.proved:
+            break
+        if cert.counterexample is not None:
+            c = cert.counterexample
+            r = loop.radius(c)
+            if np.max(np.abs(c)) < upper and r >= 1.0:
+                upper, delta, radius = float(np.max(np.abs(c))), c.copy(), r
+        trial = min(trial, upper) / 2
+    lower = cert.bound if cert is not None and cert.proved else 0.0
+    status = "bracketed" if math.isfinite(upper) and upper <= (1 + rtol) * lower * (1 + 1e-12) else "incomplete"
+    log.info("sampled stability margin: %.4g ≤ α* ≤ %.4g (%s, %d boxes)", lower, upper, status,
+             cert.nodes if cert else 0)
+    return StabilityMargin(lower, upper, delta, radius, status, cert if lower > 0 else None,
+                           time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class DampingBound:
+    """``certified ≤ ζ_min ≤ found`` over ``|δ_k| ≤ bound`` for the modes with natural frequency
+    ≥ ``omega_min``: ``certified`` proved on every leaf of ``certificate`` (``-inf`` when nothing was proved),
+    ``found`` the damping of the loop at ``delta``, computed exactly. ``status`` "tight" when
+    ``found − certified ≤ max(rtol·|found|, atol)``, else "incomplete"."""
+
+    certified: float
+    found: float
+    delta: np.ndarray
+    bound: float
+    omega_min: float
+    status: str
+    certificate: BoxCertificate | None = field(repr=False, default=None)
+    elapsed: float = 0.0
+
+    def verify(self, loop: SampledLoop) -> bool:
+        """Re-check the found damping at ``delta`` and the certificate's leaves."""
+        found = _point_value(loop, self.delta, "damping", self.omega_min)
+        if abs(found - self.found) > 1e-9 or np.max(np.abs(self.delta)) > self.bound * (1 + 1e-12):
+            return False
+        if self.certified > self.found:
+            return False
+        if not math.isfinite(self.certified):
+            return True
+        c = self.certificate
+        return c is not None and c.proved and c.target >= self.certified and c.bound >= self.bound \
+            and _leaves_prove(loop, c)
+
+
+def sampled_damping(loop: SampledLoop, bound: float = 1.0, *, omega_min: float = 1.0, rtol: float = 0.1,
+                    atol: float = 0.005, max_nodes: int = 4000) -> DampingBound:
+    r"""``ζ_cert ≤ min_δ min_modes ζ ≤ ζ_found`` over ``|δ_k| ≤ bound``, modes of natural frequency
+    ``|s| ≥ omega_min`` (``s = ln z / T``, principal branch).
+
+    ``ζ_found``: worst damping found (corners, then descent), checked exactly. ``ζ_cert``: the largest target
+    ``ζ_found − tol`` (tol ``max(rtol·|ζ_found|, atol)``, then doubled while it fails) that
+    :func:`certify_box` proves with kind "damping"."""
+    if not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound >= 0):
+        raise MuInputError(f"bound must be a finite number ≥ 0, got {bound!r}")
+    t0 = time.perf_counter()
+    delta, found = worst_damping(loop, float(bound), omega_min)
+    found = _point_value(loop, delta, "damping", omega_min)
+    tol = max(rtol * abs(found), atol)
+    cert, certified = None, -math.inf
+    for _ in range(8):
+        c = certify_box(loop, float(bound), kind="damping", target=found - tol, omega_min=omega_min,
+                        max_nodes=max_nodes)
+        if c.counterexample is not None:
+            v = _point_value(loop, c.counterexample, "damping", omega_min)
+            if v < found:
+                delta, found = c.counterexample.copy(), v
+        if c.proved:
+            cert, certified = c, c.target
+            break
+        tol *= 2
+    status = "tight" if found - certified <= max(rtol * abs(found), atol) * (1 + 1e-9) else "incomplete"
+    return DampingBound(certified, found, delta, float(bound), omega_min, status, cert, time.perf_counter() - t0)
