@@ -185,8 +185,8 @@ def sampled_stability_margin(loop: SampledLoop, *, rtol: float = 0.01, alpha_max
 
     ``upper``: the worst δ found on the box of ``alpha_max`` (corners, then ascent on ρ), scaled back along its
     ray to where ρ = 1 (bisection), searched again at that scale; its loop is checked exactly.
-    ``lower``: :func:`certify_box` at ``upper / (1 + rtol)``, halved while the certificate fails (at most
-    ``max_nodes`` boxes each); ``status`` says whether the bracket is within ``rtol``."""
+    ``lower``: :func:`certify_box` at ``upper / (1 + rtol)``, halved while the certificate fails (``max_nodes``
+    boxes in all, a sixteenth at most per attempt); ``status`` says whether the bracket is within ``rtol``."""
     t0 = time.perf_counter()
     m = loop.n_params
     rho0 = loop.radius(np.zeros(m))
@@ -206,9 +206,10 @@ def sampled_stability_margin(loop: SampledLoop, *, rtol: float = 0.01, alpha_max
         scale = upper
     radius = loop.radius(delta) if delta is not None else math.nan
     trial = upper / (1 + rtol) if math.isfinite(upper) else float(alpha_max)
-    cert = None
-    for _ in range(12):
-        cert = certify_box(loop, trial, max_nodes=max_nodes)
+    cert, left = None, max_nodes
+    while left > 0 and trial > 0:
+        cert = certify_box(loop, trial, max_nodes=max(1, min(left, max_nodes // 16)))
+        left -= cert.nodes
         if cert.proved:
             break
         if cert.counterexample is not None:
@@ -262,17 +263,20 @@ def sampled_damping(loop: SampledLoop, bound: float = 1.0, *, omega_min: float =
 
     ``ζ_found``: worst damping found (corners, then descent), checked exactly. ``ζ_cert``: the largest target
     ``ζ_found − tol`` (tol ``max(rtol·|ζ_found|, atol)``, then doubled while it fails) that
-    :func:`certify_box` proves with kind "damping"."""
+    :func:`certify_box` proves with kind "damping" (``max_nodes`` boxes in all)."""
     if not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound >= 0):
         raise MuInputError(f"bound must be a finite number ≥ 0, got {bound!r}")
     t0 = time.perf_counter()
     delta, found = worst_damping(loop, float(bound), omega_min)
     found = _point_value(loop, delta, "damping", omega_min)
     tol = max(rtol * abs(found), atol)
-    cert, certified = None, -math.inf
+    cert, certified, left = None, -math.inf, max_nodes
     for _ in range(8):
+        if left <= 0:
+            break
         c = certify_box(loop, float(bound), kind="damping", target=found - tol, omega_min=omega_min,
-                        max_nodes=max_nodes)
+                        max_nodes=left)
+        left -= c.nodes
         if c.counterexample is not None:
             v = _point_value(loop, c.counterexample, "damping", omega_min)
             if v < found:
