@@ -41,6 +41,11 @@ class _BarHandler(logging.StreamHandler):
         if own:
             bar.draw()
 
+    def flush(self) -> None:
+        # following sys.stdout, the handler may still hold a stream closed since (a swapped-out stdout)
+        if not getattr(self.stream, "closed", False):
+            super().flush()
+
 
 _handler: _BarHandler | None = None
 

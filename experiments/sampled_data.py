@@ -14,7 +14,6 @@ import argparse
 import json
 import logging
 import math
-import sys
 import time
 from pathlib import Path
 
@@ -25,6 +24,8 @@ from mubounds.sampled._search import worst_damping, worst_radius
 from shuttle.actuators import CASES
 from shuttle.controllers import load_controller
 from shuttle.implementation import DEFAULT_DISCRETISATION, DISCRETISATIONS, READINGS, implemented_loop
+
+from .progress import setup_logging
 
 __all__ = ["CONTROLLERS", "OMEGA_MIN", "analyse_pair", "falsify", "main"]
 
@@ -94,7 +95,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.node_budget < 1:
         ap.error("--node-budget must be ≥ 1")
-    logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+    setup_logging()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     pairs, table = [], []
