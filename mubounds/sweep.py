@@ -1,6 +1,7 @@
 r"""μ over frequency: upper and lower bounds on a grid, the peak refined between grid points.
 
-``mu_sweep(sys, blk, omega)`` evaluates ``μ_Δ(M(jω))`` bounds at every ω (warm-starting each point from
+``mu_sweep(sys, blk, omega)`` evaluates ``μ_Δ(M(jω))`` bounds (``M(e^{jωT})``, ``0 ≤ ω ≤ π/T``, for a
+discrete-time system of period T) at every ω (warm-starting each point from
 its neighbour, in contiguous chunks on an executor), then refines the peak of the upper bound by a
 Brent bounded search (golden section with parabolic steps) in ``log ω`` between the grid neighbours of the maximum, so the reported peak does not
 depend on a coarse grid. The worst-case Δ is the lower-bound witness at the frequency of the largest lower
@@ -20,7 +21,7 @@ import numpy as np
 from .upper import mu_upper
 from .lower import mu_lower
 from .errors import MuInputError
-from .frequency import check_stable, frequency_response
+from .frequency import check_stable, frequency_response, sampling_period
 from .parallel import chunks, default_executor
 from .peak_search import bounded_max
 from .results import LowerBound, UpperBound
@@ -37,7 +38,8 @@ class SweepResult:
     (refined) largest upper bound at ``peak_omega``; ``peak_lower`` the largest lower bound found (at
     ``peak_lower_omega``, witness ``peak_delta``). ``fallback_points`` lists the grid indices whose upper bound
     fell back to a weaker certified method. ``certificate`` (with ``certify=True``): the whole-axis bound of
-    :func:`mubounds.mu_peak`, valid for every ω ≥ 0, not only on the grid."""
+    :func:`mubounds.mu_peak`, valid for every ω ≥ 0 (every ω ∈ [0, π/T] of a discrete system), not only on
+    the grid. ``dt``: the sampling period T of a discrete-time system (``M(e^{jωT})``), 0.0 otherwise."""
 
     omega: np.ndarray
     upper: np.ndarray
@@ -56,6 +58,7 @@ class SweepResult:
     fallback_points: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     elapsed: float = 0.0
     certificate: "PeakCertificate | None" = field(default=None, repr=False)
+    dt: float = 0.0
 
     def verify(self) -> bool:
         """Re-check every certificate (upper scalings and lower witnesses), grid and peak."""
@@ -111,8 +114,9 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
     r"""Bounds on ``μ_Δ(M(jω))`` over a frequency grid, with the peak refined between grid points.
 
     ``sys_or_data``: a python-control system (its nominal stability is checked first: μ is meaningless
-    otherwise), a python-control ``FRD`` (bounds at its own frequencies) or an (nw, p, m) frequency-response
-    array on ``omega`` (no refinement for either: nothing is known between the points). ``blk``: the
+    otherwise; a discrete-time one, ``dt = T > 0``, gives ``μ_Δ(M(e^{jωT}))`` on ``omega ⊂ [0, π/T]``,
+    default 100 log points over the five decades below π/T), a python-control ``FRD`` (bounds at its own
+    frequencies) or an (nw, p, m) frequency-response array on ``omega`` (no refinement for either: nothing is known between the points). ``blk``: the
     block structure. With the default structured LMI solver every point is solved to full accuracy (its
     dual certificate within rtol). With ``upper_options={"backend": "clarabel"}`` (or cvxpy) grid points get
     at most ``grid_steps`` Dinkelbach steps from Osborne's scalings (each a certified bound, not the
@@ -121,7 +125,8 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
     ``executor``: ``"auto"`` (a process pool on all cores for grids of ≥ 16 points),
     ``"serial"``/``None``, or any ``concurrent.futures.Executor`` (e.g. ``dask.distributed``'s
     ``client.get_executor()``); results are identical whichever runs them. ``certify``: attach the whole-axis
-    certificate (:func:`mubounds.mu_peak`) as ``result.certificate``: a bound valid for every ω ≥ 0.
+    certificate (:func:`mubounds.mu_peak`) as ``result.certificate``: a bound valid for every ω ≥ 0 (every
+    ω ∈ [0, π/T] of a discrete system).
     ``lower``: compute lower bounds (``lower_options`` are :func:`mu_lower`'s keywords, ``seed`` its random
     stream); ``method``: the upper-bound method of :func:`mu_upper`; ``progress``/``label``: a progress bar on
     stderr; ``check_stability``: refuse an unstable nominal loop; ``refine_evals``: evaluations of the peak
@@ -131,21 +136,24 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
     t0 = time.perf_counter()
     import control
 
+    T = 0.0
     if isinstance(sys_or_data, control.FrequencyResponseData):
         # measured or computed responses: bounds at its own frequencies, nothing between them to refine
         w_frd = np.asarray(sys_or_data.omega, float)
         if omega is not None and not np.array_equal(check_frequencies(omega), w_frd):
             raise MuInputError("omega must be omitted or equal to the FRD's own frequencies (an FRD holds no "
                                "response between them)")
-        w = check_frequencies(w_frd, "FRD frequencies")
+        T = sampling_period(sys_or_data)
+        w = check_frequencies(w_frd, "FRD frequencies", dt=T)
         resp = getattr(sys_or_data, "frdata", None)  # python-control ≥ 0.10.1; `fresp` before
         resp = sys_or_data.fresp if resp is None else resp
         data = np.moveaxis(np.asarray(resp, complex).reshape(sys_or_data.noutputs, sys_or_data.ninputs, -1), -1, 0)
         refine = False
     elif isinstance(sys_or_data, (control.StateSpace, control.TransferFunction)):
+        T = sampling_period(sys_or_data)
         if omega is None:
-            omega = np.logspace(-2, 3, 100)
-        w = check_frequencies(omega)
+            omega = np.geomspace(1e-5 * np.pi / T, np.pi / T, 100) if T else np.logspace(-2, 3, 100)
+        w = check_frequencies(omega, dt=T)
         if check_stability:
             check_stable(sys_or_data, "closed loop")
         data = frequency_response(sys_or_data, w)
@@ -252,4 +260,4 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
         peak_lower=float(best_lower_pt.value) if lower else 0.0, peak_lower_omega=best_lower_w,
         peak_delta=best_lower_pt.delta if lower else None, peak_lower_point=best_lower_pt,
         refined=refined, peak_at_edge=at_edge, fallback_points=fb, elapsed=time.perf_counter() - t0,
-        certificate=cert)
+        certificate=cert, dt=T)

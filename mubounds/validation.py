@@ -53,8 +53,10 @@ def check_positive_float(value, name: str) -> float:
     return v
 
 
-def check_frequencies(omega, name: str = "omega") -> np.ndarray:
-    """A 1-D array of finite, non-negative, strictly increasing frequencies (rad/s)."""
+def check_frequencies(omega, name: str = "omega", dt: float = 0.0) -> np.ndarray:
+    """A 1-D array of finite, non-negative, strictly increasing frequencies (rad/s); for a discrete-time
+    system of sampling period ``dt = T > 0`` also ``ω ≤ π/T`` (the Nyquist frequency: ``e^{jωT}`` covers the
+    unit circle once); up to a relative 10⁻¹² above it is rounding, clipped to π/T."""
     try:
         w = np.asarray(omega, dtype=float)
     except (TypeError, ValueError):
@@ -68,6 +70,15 @@ def check_frequencies(omega, name: str = "omega") -> np.ndarray:
         raise MuInputError(f"{name} has negative frequencies (min {w.min():g}); give ω ≥ 0 in rad/s")
     if w.size > 1 and np.any(np.diff(w) <= 0):
         raise MuInputError(f"{name} must be strictly increasing")
+    if dt:
+        nyquist = np.pi / float(dt)
+        if w[-1] > nyquist * (1 + 1e-12):
+            raise MuInputError(f"{name} has frequencies above the Nyquist frequency π/T = {nyquist:.6g} rad/s of "
+                               f"the discrete-time system (T = {float(dt):g} s; max {w[-1]:.6g}): give "
+                               f"0 ≤ ω ≤ π/T")
+        w = np.minimum(w, nyquist)
+        if w.size > 1 and np.any(np.diff(w) <= 0):
+            raise MuInputError(f"{name} must be strictly increasing (two frequencies round to π/T)")
     return w
 
 

@@ -6,6 +6,11 @@ r"""Whole-axis certificates: a μ upper bound valid for every frequency of ``[ω
 eigenproblem; :mod:`._cover`: the covering loop, every interval validated pointwise). The certified bound is
 the largest level; the lower bound comes from power iteration at the carving centres with the highest
 pointwise bounds, with its destabilising Δ.
+
+A discrete-time system (period ``T``) is certified on the unit circle, ``M(e^{jωT})`` for ``ω ∈ [0, π/T]``:
+the covering runs on its bilinear map ``M_c(jν) = M(e^{jωT})``, ``ν = tan(ωT/2)``
+(:func:`mubounds.frequency.bilinear_data`), a monotone bijection of ``[0, π/T]`` onto ``[0, ∞]``, so an
+interval of ν certified for ``M_c`` is one of ω for ``M``; the result is reported in ω.
 """
 
 from __future__ import annotations
@@ -16,14 +21,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import MuInputError
-from ..frequency import check_stable, state_space_data
+from ..frequency import bilinear_data, check_stable, nu_to_omega, omega_to_nu, response_of, system_data
 from ..lower import mu_lower
 from ..peak_search import bounded_max
 from ..upper import mu_upper
 from ..results import LowerBound
 from ..structure import BlockStructure, as_structure
-from ..validation import check_positive_float, check_positive_int
-from ._cover import CHECK_POINTS, Interval, _sample, cover, interval_holds, response
+from ..validation import check_frequencies, check_positive_float, check_positive_int
+from ._cover import CHECK_POINTS, Interval, _sample, cover, holds, interval_holds, response
 from ._lipschitz import lipschitz_check
 
 __all__ = ["mu_peak", "PeakCertificate", "Interval"]
@@ -34,6 +39,9 @@ GRID_PER_DECADE = 6
 LOWER_CENTRES = 6
 # Local maxima of the grid refined before covering, and the evaluations each.
 REFINED_PEAKS, REFINE_EVALS = 3, 12
+# Largest relative disagreement ‖M_c(jν) − M(e^{jωT})‖ / max(1, ‖M‖) of the bilinear map at the grid: an error
+# δ in M moves Φ by ~2δβ², which must stay below the pointwise re-check's tolerance (CHECK_TOL = 1e-7).
+BILINEAR_AGREEMENT = 1e-8
 
 
 @dataclass(frozen=True)
@@ -42,7 +50,12 @@ class PeakCertificate:
     ``lower ≤ μ(M(jω_lower))`` and its witness ``delta`` (``I − M(jω_lower)Δ`` singular, ``σ̄(Δ) = 1/lower``).
     ``intervals`` (k×3: ``ω_lo, ω_hi, level``, sorted) cover the range; ``scalings[i]`` certifies row i.
     ``uncovered`` lists what is left when the interval cap or the time limit was hit (``complete`` False:
-    ``upper`` then holds on the covered intervals only, and ``status`` says so)."""
+    ``upper`` then holds on the covered intervals only, and ``status`` says so).
+
+    ``dt > 0``: a discrete-time system of period T; ``M(jω)`` above reads ``M(e^{jωT})``, ω ∈ [0, π/T]
+    (every frequency is physical ω), ``_system`` holds the bilinear-mapped continuous realisation (the
+    covering's and :meth:`verify`'s exact test run on it at ``ν = tan(ωT/2)``) and ``_discrete`` the discrete
+    one (:meth:`verify` also checks the scalings on ``M(e^{jωT})`` evaluated directly)."""
 
     upper: float
     lower: float
@@ -60,6 +73,13 @@ class PeakCertificate:
     _system: tuple = field(default=(), repr=False)
     structure: BlockStructure | None = field(default=None, repr=False)
     centres: tuple = field(default=(), repr=False)  # where each interval's scalings were computed
+    dt: float = 0.0
+    _discrete: tuple = field(default=(), repr=False)
+
+    def _nu(self, omega) -> np.ndarray:
+        """Frequencies of ``_system`` for physical ``omega``: ν = tan(ωT/2) (discrete), ω itself otherwise."""
+        w = np.asarray(omega, float)
+        return omega_to_nu(w, self.dt) if self.dt else w
 
     @property
     def peak_omega(self) -> float:
@@ -68,14 +88,19 @@ class PeakCertificate:
 
     def verify(self, points: int = 2 * CHECK_POINTS) -> bool:
         """Re-check every interval's certificate at its ends and at ``points`` interior points placed
-        differently from the covering's own checks, the intervals' union against the range, and the lower
-        bound's witness."""
+        differently from the covering's own checks (discrete time: on the mapped system at ν and on
+        ``M(e^{jωT})`` evaluated directly at the same points), the intervals' union against the range, and the
+        lower bound's witness."""
         A, B, C, D = self._system
         iv = self.intervals
         for (lo, hi, lev), sc in zip(iv, self.scalings):
             if lev > self.upper * (1 + 1e-15):
                 return False
-            if not interval_holds(A, B, C, D, sc, float(lev), _sample(lo, hi, points, offset=0.31)).all():
+            nu = _sample(*(float(x) for x in self._nu([lo, hi])), points, offset=0.31)
+            if not interval_holds(A, B, C, D, sc, float(lev), nu).all():
+                return False
+            if self.dt and not holds(response_of(*self._discrete, nu_to_omega(nu, self.dt), self.dt), sc,
+                                     float(lev)).all():
                 return False
         if self.complete:
             lo, hi = self.omega_range
@@ -93,10 +118,15 @@ class PeakCertificate:
         """A proof that does not trust the pencil (:mod:`._lipschitz`): Lipschitz steps over the whole range at
         level ``upper``. Returns ``(True, steps, ω_hi)`` when proven, ``(False, steps, ω)`` where no scalings
         have a margin, ``(None, steps, ω)`` when ``max_steps`` ran out first (inconclusive: for stiff systems
-        the bound ``‖C‖‖B‖/σ_min(jωI − A)²`` on the derivative makes the steps tiny)."""
+        the bound ``‖C‖‖B‖/σ_min(jωI − A)²`` on the derivative makes the steps tiny). Discrete time: the walk
+        runs in ν on the mapped system; ω is reported."""
         A, B, C, D = self._system
-        ok, steps, where = lipschitz_check(A, B, C, D, self.scalings, self.upper, *self.omega_range,
-                                           max_steps=max_steps, intervals=self.intervals)
+        iv = self.intervals.copy()
+        iv[:, :2] = self._nu(iv[:, :2])
+        ok, steps, where = lipschitz_check(A, B, C, D, self.scalings, self.upper, *self._nu(self.omega_range),
+                                           max_steps=max_steps, intervals=iv)
+        if self.dt:
+            where = float(nu_to_omega(where, self.dt))
         if not ok and steps >= max_steps:
             return None, steps, where
         return ok, steps, where
@@ -128,43 +158,84 @@ def _refined_peaks(A, B, C, D, s, grid, ups, uopts) -> list:
     return out
 
 
-def mu_peak(sys, blk, omega_range=(0.0, np.inf), *, eps: float = 2e-3, max_intervals: int = 2000,
-            time_limit: float | None = None, lower: bool = True, seed: int = 0, check_stability: bool = True,
-            upper_options: dict | None = None) -> PeakCertificate:
-    r"""The μ upper bound of a stable continuous-time system valid for every ω in ``omega_range``.
-
-    Each interval ``[ω_a, ω_b]`` of the result carries constant scalings with
-    ``M(jω)ᴴ P_z M(jω) + j(M(jω)ᴴ G − Gᴴ M(jω)) − level² P_w ⪯ 0`` on all of it: between the interval's
-    ends ``det Φ(jω) ≠ 0`` (the crossings of a Hamiltonian eigenproblem), and ``Φ ⪯ 0`` is checked pointwise
-    at the ends and interior points. ``upper = max level ≥ μ(M(jω))`` on the union, which covers the range
-    (ω = 0 and ω = ∞ included). ``eps``: the carving margin (level ≥ (1 + eps)·the centre's bound: the
-    result is within a few ``eps`` of the pointwise peak; docs/decisions/0013); ``max_intervals`` /
-    ``time_limit``: caps, after which the valid bound so far is returned with ``complete=False``. ``lower``:
-    power iteration at the centres with the highest bounds (``seed`` its random stream). ``blk``: the block structure (μ-Tools rows);
-    ``check_stability``: refuse an unstable system (μ says nothing about robust stability otherwise);
-    ``upper_options``: keywords for the point LMIs (:func:`mu_upper`). A single full block gives the H∞ norm
-    with its certificate.
-    """
-    t0 = time.perf_counter()
-    s = as_structure(blk)
-    A, B, C, D = state_space_data(sys)
-    if D.shape != (s.p, s.m):
-        raise MuInputError(f"the system is {D.shape[0]}×{D.shape[1]}; the structure needs {s.p}×{s.m}")
+def _omega_range(omega_range, T: float) -> tuple[float, float]:
+    """``(ω_lo, ω_hi)`` checked: ``0 ≤ ω_lo < ω_hi ≤ inf``, or ``≤ π/T`` for a discrete system of period T
+    (``None``: the whole axis ``[0, ∞]``, or the whole circle ``[0, π/T]``)."""
+    if omega_range is None:
+        return (0.0, np.pi / T) if T else (0.0, np.inf)
     try:
         lo, hi = (float(x) for x in omega_range)
     except (TypeError, ValueError):
         raise MuInputError("omega_range must be a pair (ω_lo, ω_hi) with 0 ≤ ω_lo < ω_hi ≤ inf") from None
     if not (0.0 <= lo < hi) or np.isnan(hi):
         raise MuInputError(f"omega_range must satisfy 0 ≤ ω_lo < ω_hi ≤ inf, got {omega_range!r}")
+    if T:
+        if hi > np.pi / T * (1 + 1e-12):
+            raise MuInputError(f"omega_range: ω_hi = {hi:.6g} is above the Nyquist frequency π/T = "
+                               f"{np.pi / T:.6g} rad/s of the discrete-time system (T = {T:g} s); omit "
+                               f"omega_range for the whole circle [0, π/T]")
+        lo, hi = (float(x) for x in check_frequencies([lo, hi], "omega_range", dt=T))
+    return lo, hi
+
+
+def mu_peak(sys, blk, omega_range=None, *, eps: float = 2e-3, max_intervals: int = 2000,
+            time_limit: float | None = None, lower: bool = True, seed: int = 0, check_stability: bool = True,
+            upper_options: dict | None = None) -> PeakCertificate:
+    r"""The μ upper bound of a stable continuous-time system valid for every ω in ``omega_range`` (default
+    ``[0, ∞]``), or of a stable discrete-time one (``dt = T > 0``) for every ``M(e^{jωT})``, ω in
+    ``omega_range ⊂ [0, π/T]`` (default the whole circle ``[0, π/T]``; ω_hi > π/T is refused).
+
+    Each interval ``[ω_a, ω_b]`` of the result carries constant scalings with
+    ``M(jω)ᴴ P_z M(jω) + j(M(jω)ᴴ G − Gᴴ M(jω)) − level² P_w ⪯ 0`` on all of it: between the interval's
+    ends ``det Φ(jω) ≠ 0`` (the crossings of a Hamiltonian eigenproblem), and ``Φ ⪯ 0`` is checked pointwise
+    at the ends and interior points. ``upper = max level ≥ μ(M(jω))`` on the union, which covers the range
+    (ω = 0 and ω = ∞ included). A discrete system is covered through its bilinear map ``M_c(jν) =
+    M(e^{jωT})``, ``ν = tan(ωT/2)`` (ω = π/T ↔ ν = ∞; ``cond(A + I) > 10¹²`` refused), the intervals reported
+    in ω. ``eps``: the carving margin (level ≥ (1 + eps)·the centre's bound: the result is within a few
+    ``eps`` of the pointwise peak; docs/decisions/0013); ``max_intervals`` / ``time_limit``: caps, after which
+    the valid bound so far is returned with ``complete=False``. ``lower``: power iteration at the centres with
+    the highest bounds (``seed`` its random stream). ``blk``: the block structure (μ-Tools rows);
+    ``check_stability``: refuse an unstable system (μ says nothing about robust stability otherwise);
+    ``upper_options``: keywords for the point LMIs (:func:`mu_upper`). A single full block gives the H∞ norm
+    with its certificate.
+    """
+    t0 = time.perf_counter()
+    s = as_structure(blk)
+    Ad, Bd, Cd, Dd, T = system_data(sys)
+    if Dd.shape != (s.p, s.m):
+        raise MuInputError(f"the system is {Dd.shape[0]}×{Dd.shape[1]}; the structure needs {s.p}×{s.m}")
+    w_lo, w_hi = _omega_range(omega_range, T)
     eps = check_positive_float(eps, "eps")
     max_intervals = check_positive_int(max_intervals, "max_intervals")
     deadline = t0 + (np.inf if time_limit is None else check_positive_float(time_limit, "time_limit"))
     if check_stability:
         check_stable(sys, "system")
+    if T:
+        A, B, C, D = bilinear_data(Ad, Bd, Cd, Dd)
+        lo, hi = (float(x) for x in omega_to_nu([w_lo, w_hi], T))
+    else:
+        (A, B, C, D), lo, hi = (Ad, Bd, Cd, Dd), w_lo, w_hi
+
+    def physical(nu):
+        """ν of the covering back to ω (the range's own ends exactly: the union must meet them)."""
+        nu = np.asarray(nu, float)
+        if not T:
+            return nu
+        return np.where(nu == lo, w_lo, np.where(nu == hi, w_hi, nu_to_omega(nu, T)))
+
     uopts = dict(upper_options or {})
     # the first level: the largest pointwise bound on a grid (the intervals far from the peak come out wide)
     grid = np.unique(np.r_[[lo], _grid(A, lo, hi), [hi]])
-    ups = mu_upper(response(A, B, C, D, grid), s, **uopts)
+    Mg = response(A, B, C, D, grid)
+    if T:
+        Md = response_of(Ad, Bd, Cd, Dd, physical(grid), T)
+        err = np.linalg.norm(Mg - Md, 2, axis=(1, 2)) / np.maximum(1.0, np.linalg.norm(Md, 2, axis=(1, 2)))
+        if err.max() > BILINEAR_AGREEMENT:
+            cond = np.linalg.cond(Ad + np.eye(len(Ad)))
+            raise MuInputError(f"the bilinear map of the discrete system disagrees with its response on the unit "
+                               f"circle by {err.max():.3g} (relative; cond(A + I) = {cond:.3g}): refusing a "
+                               f"bound it could not support")
+    ups = mu_upper(Mg, s, **uopts)
     seeds = list(zip(grid, ups))
     seeds += _refined_peaks(A, B, C, D, s, grid, ups, uopts)
     # the first level: the largest pointwise bound, the peak refined (far from it the intervals come out wide)
@@ -175,6 +246,7 @@ def mu_peak(sys, blk, omega_range=(0.0, np.inf), *, eps: float = 2e-3, max_inter
     iv = np.array([[v.lo, v.hi, v.level] for v in intervals]) if intervals else np.zeros((0, 3))
     order = np.argsort(iv[:, 0], kind="stable")
     iv = iv[order]
+    iv[:, :2] = physical(iv[:, :2])
     scs = tuple(intervals[k].scalings for k in order)
     upper = float(iv[:, 2].max()) if len(iv) else float("inf")
     status = "certified on the whole range" if complete else \
@@ -187,8 +259,11 @@ def mu_peak(sys, blk, omega_range=(0.0, np.inf), *, eps: float = 2e-3, max_inter
         ws = np.array([w for w, _ in pts[:LOWER_CENTRES]])
         lows = mu_lower(response(A, B, C, D, ws), s, seed=seed, target=np.array([b for _, b in pts[:LOWER_CENTRES]]))
         k = int(np.argmax(lows.value))
-        low_pt, w_low = lows[k], float(ws[k])
+        low_pt, w_low = lows[k], float(physical(ws[k]))
         delta = low_pt.delta
+    left_w = tuple(tuple(float(x) for x in physical(piece)) for piece in left)
     return PeakCertificate(upper, 0.0 if low_pt is None else float(low_pt.value), w_low, delta, iv, scs, complete,
-                           status, (lo, hi), tuple(left), len(centres), time.perf_counter() - t0,
-                           low_pt, (A, B, C, D), s, tuple(intervals[k].centre for k in order))
+                           status, (w_lo, w_hi), left_w, len(centres), time.perf_counter() - t0,
+                           low_pt, (A, B, C, D), s,
+                           tuple(float(physical(intervals[k].centre)) for k in order), T,
+                           (Ad, Bd, Cd, Dd) if T else ())

@@ -24,7 +24,7 @@ from ._kyp import crossings, whitened_q
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Interval", "cover", "interval_holds"]
+__all__ = ["Interval", "cover", "holds", "interval_holds"]
 
 # Interior points at which an interval is validated (besides its ends), and the shrink steps allowed.
 CHECK_POINTS = 8
@@ -58,16 +58,22 @@ def _sample(lo: float, hi: float, k: int, offset: float = 0.5) -> np.ndarray:
     return np.r_[lo, inner, hi]
 
 
-def interval_holds(A, B, C, D, sc: Scalings, level: float, omega: np.ndarray) -> np.ndarray:
-    """``Φ(jω) ⪯ 0`` (to the re-check's tolerance) at each ω: the pointwise certificate of ``level``."""
-    ok = np.empty(len(omega), bool)
-    for k, M in enumerate(response(A, B, C, D, omega)):
+def holds(Ms: np.ndarray, sc: Scalings, level: float) -> np.ndarray:
+    """``Φ ⪯ 0`` (to the re-check's tolerance) for each matrix of the stack ``Ms``: the pointwise certificate
+    of ``level`` by ``sc``."""
+    ok = np.empty(len(Ms), bool)
+    for k, M in enumerate(Ms):
         try:
             ev, slack = lmi_max_eig(M, sc, level)
             ok[k] = ev <= CHECK_TOL + slack
         except np.linalg.LinAlgError:
             ok[k] = False
     return ok
+
+
+def interval_holds(A, B, C, D, sc: Scalings, level: float, omega: np.ndarray) -> np.ndarray:
+    """``Φ(jω) ⪯ 0`` (to the re-check's tolerance) at each ω: the pointwise certificate of ``level``."""
+    return holds(response(A, B, C, D, omega), sc, level)
 
 
 def _between(wc: float, x: float) -> float:

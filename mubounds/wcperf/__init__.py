@@ -22,6 +22,11 @@ a node / time budget runs out).
 parameters), the seeds, gradient ascent, and (at the tightened α's) the centres of the branch-and-bound
 leaves. ``inf`` when a perturbation of size α destabilises the loop. Both bounds are nondecreasing in α
 (a bound at α' ≥ α bounds wc(α); a δ of size α is one of size α').
+
+*Discrete time* (``dt = T > 0``): ``M(e^{jωT})`` on a grid of ``ω ∈ [0, π/T]`` (include π/T too, the real
+point z = −1), evaluated directly; the perturbed loops' stability is checked on the bilinear map
+(:func:`mubounds.frequency.bilinear_to_continuous`), which commutes with closing ``diag(δ)``: the discrete loop
+is Schur stable iff the mapped one is Hurwitz. Every frequency reported is physical ω.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import MuInputError
-from ..frequency import check_stable, frequency_response, state_space_data
+from ..frequency import bilinear_to_continuous, check_stable, frequency_response, sampling_period, state_space_data
 from ..validation import check_frequencies
 from ._bnb import GainBnb, GainLeaf, Status, gain_bnb, leaf_matrix
 from ._gain import certified_gain, stacked_gains
@@ -51,7 +56,8 @@ class WorstCasePerformance:
     """``upper``/``lower`` bound ``wc(α)`` at each ``alpha``; ``worst_delta`` (real δ's, ``|δ_i| ≤ alpha[-1]``)
     achieves ``lower[-1]``; ``upper_omega`` the frequency of the upper bound per α; ``gap`` is
     ``upper/lower − 1`` per α (``inf`` without a finite lower bound); ``tightened`` maps each α branched on
-    to its :class:`GainBnb` (``verify()`` re-checks them from ``response``)."""
+    to its :class:`GainBnb` (``verify()`` re-checks them from ``response``); ``dt`` the sampling period T of a
+    discrete-time loop (``response`` is ``M(e^{jωT})``), 0.0 otherwise."""
 
     alpha: np.ndarray
     upper: np.ndarray
@@ -66,6 +72,7 @@ class WorstCasePerformance:
     tightened: dict = field(default_factory=dict, repr=False)
     response: np.ndarray = field(default=None, repr=False)
     n_unc: int = 0
+    dt: float = 0.0
 
     def verify(self) -> bool:
         """Every branch and bound's certificates re-checked from ``response`` (the bounds of the α's not
@@ -96,12 +103,14 @@ def worst_case_performance(sys, n_unc: int, omega, alphas=None, *, seed_deltas=N
     r"""Bounds on ``wc(α) = sup_{|δ_i| ≤ α} ‖F_u(M, diag(δ))‖_∞`` (see the module docstring) on the
     frequency grid ``omega`` (include 0 to catch real crossings at s = 0), for ``alphas`` (default
     0, 0.1, …, 1). ``sys`` is the stable nominal closed loop (python-control), its first ``n_unc``
-    inputs/outputs the real uncertainty channels. ``seed_deltas``: extra real δ vectors (e.g. μ
-    lower-bound witnesses) to start the lower-bound search from. ``tighten``: α's (among ``alphas``) at
-    which branch and bound brings the gap to ``rtol``, with ``max_nodes`` leaf problems and ``time_limit``
-    seconds per α."""
+    inputs/outputs the real uncertainty channels; a discrete-time loop (``dt = T > 0``) is bounded on
+    ``M(e^{jωT})``, ``omega ⊂ [0, π/T]`` (include 0 and π/T, the real points z = ±1). ``seed_deltas``: extra
+    real δ vectors (e.g. μ lower-bound witnesses) to start the lower-bound search from. ``tighten``: α's
+    (among ``alphas``) at which branch and bound brings the gap to ``rtol``, with ``max_nodes`` leaf problems
+    and ``time_limit`` seconds per α."""
+    T = sampling_period(sys)
     check_stable(sys, "closed loop")
-    w = check_frequencies(omega)
+    w = check_frequencies(omega, dt=T)
     alphas = np.linspace(0.0, 1.0, 11) if alphas is None else np.asarray(alphas, float)
     if alphas.ndim != 1 or np.any(alphas < 0) or np.any(np.diff(alphas) <= 0):
         raise MuInputError("alphas must be non-negative and strictly increasing")
@@ -116,7 +125,8 @@ def worst_case_performance(sys, n_unc: int, omega, alphas=None, *, seed_deltas=N
     n = int(n_unc)
     if not 0 < n < min(G.shape[1], G.shape[2]):
         raise MuInputError(f"n_unc = {n_unc} must leave performance channels (system is {G.shape[1:]})")
-    ss = StateSpace(*state_space_data(sys), n)
+    # the perturbed loops' stability on the continuous machinery: the bilinear map commutes with closing diag(δ)
+    ss = StateSpace(*state_space_data(bilinear_to_continuous(sys) if T else sys), n)
     na = alphas.size
     nominal = np.linalg.norm(G[:, n:, n:], 2, axis=(1, 2))
     seeds = [np.where(np.real(np.asarray(sd, float)).ravel()[:n] >= 0, 1.0, -1.0) for sd in seed_deltas or []]
@@ -163,4 +173,4 @@ def worst_case_performance(sys, n_unc: int, omega, alphas=None, *, seed_deltas=N
         gap = np.where((lower > 0) & np.isfinite(lower), upper / lower - 1.0, np.inf)
     worst = found[-1]
     return WorstCasePerformance(alphas, upper, lower, up_w, low_w, worst.delta, worst.stable, w, up_grid, gap,
-                                tightened, G, n)
+                                tightened, G, n, T)

@@ -34,7 +34,8 @@ _ASCENT_STARTS = 4     # best distinct candidates the gradient ascent starts fro
 
 @dataclass(frozen=True)
 class StateSpace:
-    """``(A, B, C, D)`` of the nominal closed loop, its first ``n`` channels the real uncertainty."""
+    """``(A, B, C, D)`` of the nominal closed loop, its first ``n`` channels the real uncertainty (a
+    discrete-time loop's bilinear map: its closed loops are Hurwitz iff the discrete ones are Schur stable)."""
 
     A: np.ndarray
     B: np.ndarray
