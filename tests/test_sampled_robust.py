@@ -70,7 +70,7 @@ def test_taylor_remainder_bounds_hold_entrywise(seed, delay):
     for _ in range(500):
         d = c + h * rng.uniform(-1, 1, 2)
         err = np.abs(L.matrix(d) - model.center - np.tensordot(d - c, model.coef, axes=1))
-        assert np.all(err <= model.rem + 1e-12)
+        assert np.all(err <= model.remainder + 1e-12)
 
 
 def test_eigenvalues_stay_in_their_enclosure():

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import MuInputError
-from ._enclosure import eigen_model, enclose
+from ._enclosure import damping_room, eigen_model, enclose
 from ._loop import SampledLoop, sampled_loop
 from ._search import mode_damping, worst_damping, worst_radius
 
@@ -57,8 +57,10 @@ class BoxCertificate:
     elapsed: float = 0.0
 
 
-def _box_value(loop, center, h, kind, omega_min):
-    encl = enclose(eigen_model(loop, center, h))
+def _box_value(loop, center, h, kind, omega_min, target=None):
+    model = eigen_model(loop, center, h)
+    room = None if kind == "stability" else damping_room(np.diag(model.center), loop.period, target, omega_min)
+    encl = enclose(model, room)
     if kind == "stability":
         return min(e.max_modulus() for e in encl)
     return max(e.min_damping(loop.period, omega_min) for e in encl)
@@ -97,7 +99,7 @@ def certify_box(loop: SampledLoop, bound: float, *, kind: str = "stability", tar
                                   time.perf_counter() - t0)
         c, h = stack.pop()
         nodes += 1
-        v = _box_value(loop, c, h, kind, omega_min)
+        v = _box_value(loop, c, h, kind, omega_min, target)
         if ok(v):
             worst = pick(worst, v)
             leaves.append(np.concatenate([c, h]))
@@ -159,7 +161,7 @@ def _leaves_prove(loop, cert: BoxCertificate) -> bool:
     if not inside or abs(volume - 1.0) > 1e-9:
         return False
     ok = (lambda v: v <= cert.target) if cert.kind == "stability" else (lambda v: v >= cert.target)
-    return all(ok(_box_value(loop, ci, hi, cert.kind, cert.omega_min)) for ci, hi in zip(c, h))
+    return all(ok(_box_value(loop, ci, hi, cert.kind, cert.omega_min, cert.target)) for ci, hi in zip(c, h))
 
 
 def _crossing(loop, direction, hi):

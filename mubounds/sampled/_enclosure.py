@@ -5,7 +5,7 @@ For a matrix ``X(δ)`` with ``X(c) = VΛV⁻¹``, the model (:mod:`._taylor`) of
 taken) has the eigenvalues of ``X(δ)``. Gershgorin's theorem on ``D⁻¹B(δ)D`` (any positive diagonal ``D``) puts each of them in one of
 
     ``Z_i ⊕ disc(ρ_i)``,  ``Z_i = {λ_i + Σ_k δ̃_k (F̃_k)_ii : |δ̃_k| ≤ h_k}``  (a zonotope: exact to first order),
-    ``ρ_i = Σ_j (a_ij + R̄_ij) d_j / d_i``,  ``a_ij = Σ_k h_k |(F̃_k)_ij|`` (i ≠ j, 0 on the diagonal),
+    ``ρ_i = Σ_j (a_ij + R̄_ij + s) d_j / d_i`` (``s`` a floating-point slack),  ``a_ij = Σ_k h_k |(F̃_k)_ij|`` (i ≠ j, 0 on the diagonal),
 
 The off-diagonal part is first order in h; the Perron vector of ``diag(1/m_i) [a_ij]`` (``m_i`` each
 eigenvalue's room) makes the radius of a critical eigenvalue second order, so small boxes certify sharply.
@@ -25,7 +25,7 @@ import numpy as np
 
 from ._taylor import Taylor
 
-__all__ = ["Enclosure", "eigen_model", "enclose", "zonotope_vertices"]
+__all__ = ["Enclosure", "eigen_model", "enclose", "damping_room", "zonotope_vertices"]
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,8 @@ def zonotope_vertices(center: np.ndarray, gen: np.ndarray) -> np.ndarray:
 
 
 def _perron(a_off: np.ndarray, room: np.ndarray) -> np.ndarray:
-    """Perron vector of ``diag(1/room) a_off`` (regularised so it is positive)."""
+    """Perron vector of ``diag(1/room) a_off`` (regularised so it is positive): with the whole coupling in
+    ``a_off`` it makes every radius ``λ_P·room_i``, the most any diagonal scaling can do for them together."""
     n = a_off.shape[0]
     p = a_off / room[:, None]
     p = p + 1e-12 * max(float(p.max()), 1e-300) * np.ones((n, n))
@@ -118,6 +119,18 @@ def eigen_model(loop, center, h) -> Taylor:
     return loop.model(center, h, left=np.linalg.inv(V), right=V)
 
 
+def damping_room(lam: np.ndarray, period: float, target: float, omega_min: float) -> np.ndarray:
+    """How far (in z) each eigenvalue may move before its mode's damping drops to ``target``: the distance of
+    ``s = ln z / T`` to the ray of damping ``target``, times ``|dz/ds| = T|z|`` (for the Perron scaling only:
+    any positive room gives a valid enclosure)."""
+    s = np.log(np.asarray(lam, complex)) / period
+    theta = np.pi - np.abs(np.angle(s))                      # angle from the negative real axis
+    theta_t = np.arccos(np.clip(target, -1.0, 1.0))
+    room = period * np.abs(lam) * np.abs(s) * np.sin(np.clip(theta_t - theta, 1e-9, np.pi / 2))
+    stab = 1.0 - np.abs(lam)
+    return np.where(np.abs(s) < omega_min, np.maximum(stab, 1e-12), np.minimum(room, np.maximum(stab, 1e-12)))
+
+
 def enclose(model: Taylor, room=None) -> list[Enclosure]:
     """Enclosures of the eigenvalues of every matrix of ``model`` — a model in (near) eigenvector
     coordinates, :func:`eigen_model` — one per diagonal scaling tried (see the module docstring);
@@ -129,10 +142,14 @@ def enclose(model: Taylor, room=None) -> list[Enclosure]:
     a_off = np.einsum("k,kij->ij", model.h, np.abs(model.coef)) + np.abs(c)
     np.fill_diagonal(a_off, 0.0)
     if room is None:
-        room = 1.0 - np.abs(lam) - np.abs(gen).sum(axis=0)
+        room = 1.0 - np.abs(zonotope_vertices(lam, gen)).max(axis=1)
     room = np.maximum(np.asarray(room, float), 1e-12)
+    # floating point: the model and the similarity are computed, not exact; a slack far above their
+    # rounding (N·u·‖B‖ with u = 1.1e-16) and far below any margin the tests use
+    slack = 1e-13 * lam.size * max(1.0, float(np.abs(c).max()))
+    coupling = a_off + model.remainder + slack
     out = []
-    for d in (np.ones(lam.size), _perron(a_off, room)):
-        rho = ((a_off + model.rem) @ d) / d
+    for d in (np.ones(lam.size), _perron(coupling, room)):
+        rho = (coupling @ d) / d
         out.append(Enclosure(lam, gen, rho))
     return out

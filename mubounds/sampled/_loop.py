@@ -40,17 +40,25 @@ class SampledLoop:
     """The data of the loop (see the module docstring); build it with :func:`sampled_loop`.
 
     ``z0``/``zk``: ``Z(0)`` and ``∂Z/∂δ_k`` (``(m, n + ncon, n + ncon)``); ``c20``/``c2k`` likewise for ``C₂``;
+    ``zu``/``zw``: the factors ``[B₁; 0]`` and ``[C₁, D₁₂]`` (``∂Z/∂δ_k = zu_k zw_k``, ``reps`` columns each);
     ``controller``: ``(A_K, B_K, C_K, D_K)`` discrete at ``period``; ``delay`` = τ (s)."""
 
     n: int
     z0: np.ndarray
     zk: np.ndarray
+    zu: np.ndarray
+    zw: np.ndarray
+    reps: tuple
     c20: np.ndarray
     c2k: np.ndarray
     d22: np.ndarray
     controller: tuple
     period: float
     delay: float
+
+    @property
+    def _factors(self) -> tuple:
+        return (self.zu, self.zw, self.reps)
 
     @property
     def n_params(self) -> int:
@@ -83,15 +91,15 @@ class SampledLoop:
         if self.delay == 0.0:
             f = np.linalg.inv(np.eye(ncon) - dk @ self.d22)
             s_in = block([[cst(np.eye(n)), cst(np.zeros((n, nk)))], [cst(f @ dk) @ c2, cst(f @ ck)]])
-            top = expm_taylor(z, self.period, left=lx) @ s_in.scaled(right=right)
+            top = expm_taylor(z, self.period, left=lx, factors=self._factors) @ s_in.scaled(right=right)
             g = np.eye(self.d22.shape[0]) + self.d22 @ f @ dk
             bottom = block([[cst(bk @ g) @ c2, cst(ak + bk @ self.d22 @ f @ ck)]])
             return top + bottom.scaled(left[:, n:], right)
         u_map = block([[cst(dk) @ c2, cst(ck), cst(dk @ self.d22)]])
         pick = np.zeros((n + ncon, N))
         pick[:n, :n], pick[n:, n + nk:] = np.eye(n), np.eye(ncon)
-        x_tau = expm_taylor(z, self.delay, left=top_rows, right=pick @ right)
-        x_next = expm_taylor(z, self.period - self.delay, left=lx) @ block([[x_tau], [u_map.scaled(right=right)]])
+        x_tau = expm_taylor(z, self.delay, left=top_rows, right=pick @ right, factors=self._factors)
+        x_next = expm_taylor(z, self.period - self.delay, left=lx, factors=self._factors) @ block([[x_tau], [u_map.scaled(right=right)]])
         xi_next = block([[cst(bk) @ c2, cst(ak), cst(bk @ self.d22)]])
         rest = block([[xi_next], [u_map]]).scaled(left[:, n:], right)
         return x_next + rest
@@ -218,5 +226,7 @@ def sampled_loop(plant, controller, blocks, *, computation_delay: float = 0.0) -
     z0[:n, :n], z0[:n, n:] = a, b2
     if np.linalg.cond(np.eye(ncon) - dk @ d22) > 1e12:
         raise MuInputError("I − D_K·D22 is singular: the sampled loop is ill-posed")
-    return SampledLoop(n=n, z0=z0, zk=zk, c20=c2, c2k=c2k, d22=d22, controller=(ak, bk, ck, dk), period=T,
+    zu = np.vstack([b1, np.zeros((ncon, nd))])
+    zw = np.hstack([c1, d12])
+    return SampledLoop(n=n, z0=z0, zk=zk, zu=zu, zw=zw, reps=tuple(reps), c20=c2, c2k=c2k, d22=d22, controller=(ak, bk, ck, dk), period=T,
                        delay=tau)
