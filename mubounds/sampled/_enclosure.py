@@ -131,11 +131,59 @@ def damping_room(lam: np.ndarray, period: float, target: float, omega_min: float
     return np.where(np.abs(s) < omega_min, np.maximum(stab, 1e-12), np.minimum(room, np.maximum(stab, 1e-12)))
 
 
+def _decoupled(model: Taylor, slack: float):
+    r"""Entrywise coupling after the δ-dependent similarity ``T(δ) = I + X(δ)`` that removes the first-order
+    off-diagonal terms between well-separated eigenvalues: ``X_ij = F_ij / (λ_j − λ_i)`` where
+    ``Σ_k h_k |F_k,ij| ≤ x_max |λ_j − λ_i|``, so ``DX − XD = −F_elim``. With ``B = D + F + N + E`` (``D`` the
+    diagonal, ``N`` the centre's off-diagonal rounding, ``E`` the remainder), ``K = diag(F) + F_close`` and
+    ``W = BT − TD = K + N + E + (F + N + E)X``, ``T⁻¹ = I − X + X²T⁻¹``:
+
+        ``T⁻¹BT = D + W − XW + X²T⁻¹W = D + K + (FX − XK) + [N, E and third-order terms]``,
+
+    the second-order bracket bounded pair by pair, the rest entrywise with ``|T⁻¹| ≤ (I − |X|)⁻¹`` — no
+    ``|D|`` appears, only first-order quantities. The
+    eigenvalues are those of ``B(δ)`` for each δ, so Gershgorin on this matrix is as valid; its
+    off-diagonal part is now second order wherever the eigenvalues are apart. ``x_max`` is lowered from 1/4
+    until ``ρ(|X|) < 1/2``; None when even 1/256 does not get there."""
+    c = model.center
+    lam = np.diag(c)
+    f, h = model.coef, model.h
+    n = lam.size
+    gap = lam[None, :] - lam[:, None]                            # λ_j − λ_i
+    fa = np.einsum("k,kij->ij", h, np.abs(f))
+    if n == 0:
+        return None
+    for x_max in 0.25 / 2.0 ** np.arange(7):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            elig = (np.abs(gap) > 0) & (fa <= x_max * np.abs(gap))
+            x = np.where(elig[None], f / np.where(elig, gap, 1.0)[None], 0.0)
+        np.fill_diagonal(elig, False)
+        xa = np.einsum("k,kij->ij", h, np.abs(x))
+        if np.max(np.abs(np.linalg.eigvals(xa))) < 0.5:
+            break
+    else:
+        return None
+    keep = np.where(elig[None], 0.0, f)                          # diag(F) + F_close, per parameter
+    keep_a = np.einsum("k,kij->ij", h, np.abs(keep))
+    close = keep_a.copy()
+    np.fill_diagonal(close, 0.0)
+    second = np.abs(np.einsum("kij,ljm->klim", f, x) - np.einsum("kij,ljm->klim", x, keep))
+    second = np.einsum("k,l,klim->im", h, h, second)
+    eye = np.eye(n)
+    na = np.abs(c - np.diag(lam))
+    ea = model.remainder + slack
+    small = na + ea
+    wa = keep_a + small + (fa + small) @ xa
+    rest = small @ (eye + xa) + xa @ small @ (eye + xa) + xa @ fa @ xa \
+        + xa @ xa @ np.linalg.inv(eye - xa) @ wa
+    return close + second + rest
+
+
 def enclose(model: Taylor, room=None) -> list[Enclosure]:
     """Enclosures of the eigenvalues of every matrix of ``model`` — a model in (near) eigenvector
-    coordinates, :func:`eigen_model` — one per diagonal scaling tried (see the module docstring);
-    ``room[i]``: how far eigenvalue i may move (for the Perron scaling; default: distance to the unit
-    circle)."""
+    coordinates, :func:`eigen_model` — one per diagonal scaling tried (see the module docstring), on the
+    model itself and after the first-order decoupling :func:`_decoupled`; ``room[i]``: how far eigenvalue i
+    may move (for the Perron scaling; default: distance to the unit circle)."""
     c = model.center
     lam = np.diag(c).copy()
     gen = np.einsum("kii->ki", model.coef) * model.h[:, None]
@@ -147,9 +195,12 @@ def enclose(model: Taylor, room=None) -> list[Enclosure]:
     # floating point: the model and the similarity are computed, not exact; a slack far above their
     # rounding (N·u·‖B‖ with u = 1.1e-16) and far below any margin the tests use
     slack = 1e-13 * lam.size * max(1.0, float(np.abs(c).max()))
-    coupling = a_off + model.remainder + slack
+    couplings = [a_off + model.remainder + slack]
+    dec = _decoupled(model, slack)
+    if dec is not None:
+        couplings.append(dec)
     out = []
-    for d in (np.ones(lam.size), _perron(coupling, room)):
-        rho = (coupling @ d) / d
-        out.append(Enclosure(lam, gen, rho))
+    for coupling in couplings:
+        for d in (np.ones(lam.size), _perron(coupling, room)):
+            out.append(Enclosure(lam, gen, (coupling @ d) / d))
     return out
