@@ -127,8 +127,8 @@ def damping_room(lam: np.ndarray, period: float, target: float, omega_min: float
     theta = np.pi - np.abs(np.angle(s))                      # angle from the negative real axis
     theta_t = np.arccos(np.clip(target, -1.0, 1.0))
     room = period * np.abs(lam) * np.abs(s) * np.sin(np.clip(theta_t - theta, 1e-9, np.pi / 2))
-    stab = 1.0 - np.abs(lam)
-    return np.where(np.abs(s) < omega_min, np.maximum(stab, 1e-12), np.minimum(room, np.maximum(stab, 1e-12)))
+    below = period * np.abs(lam) * (omega_min - np.abs(s))     # a mode below omega_min may move until it is not
+    return np.maximum(np.where(np.abs(s) < omega_min, below, room), 1e-12)
 
 
 def _decoupled(model: Taylor, slack: float):
