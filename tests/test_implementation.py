@@ -1,5 +1,6 @@
 """The shuttle's 20 Hz implementation model (shuttle.implementation): one loop for analysis and simulation."""
 
+import control
 import numpy as np
 import pytest
 
@@ -17,12 +18,16 @@ def k_mu():
     return load_controller("k_mu")
 
 
-def test_zoh_loop_is_the_simulation_loop(k_mu):
-    """The analysis loop with the ZOH equivalent is the loop simulate_sampled_data runs (built there
-    independently)."""
+def test_zoh_loop_is_the_simulated_loop(k_mu):
+    """The analysis loop with the ZOH equivalent against an independent build: olsim's u → y part and the
+    controller ZOH-discretised by python-control, closed by control.feedback; sampled_data_radius (what
+    the synthesis constraint uses) is the same loop."""
     loop = implemented_loop(k_mu, "original", discretisation="zoh")
-    assert loop.radius(np.zeros(9)) == pytest.approx(sampled_data_radius(olsim("original"), k_mu, 20.0),
-                                                     rel=1e-10)
+    P = olsim("original")
+    G = control.c2d(control.ss(P.A, P.B[:, -2:], P.C[-5:], P.D[-5:, -2:]), PERIOD, method="zoh")
+    ref = np.max(np.abs(control.poles(control.feedback(G, control.c2d(k_mu, PERIOD, method="zoh"), sign=+1))))
+    assert loop.radius(np.zeros(9)) == pytest.approx(ref, rel=1e-9)
+    assert loop.radius(np.zeros(9)) == pytest.approx(sampled_data_radius(P, k_mu, 20.0), rel=1e-12)
 
 
 def test_zoh_equivalent_k_mu_has_a_nearly_undamped_corner(k_mu):

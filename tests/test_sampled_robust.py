@@ -14,7 +14,7 @@ from mubounds.errors import MuInputError
 from mubounds.sampled import (certify_box, mode_damping, sampled_damping, sampled_loop,
                               sampled_stability_margin)
 from mubounds.sampled._enclosure import eigen_model, enclose
-from mubounds.simulation import sampled_data_radius, upper_lft_constant
+from mubounds.simulation import upper_lft_constant
 
 
 def _loop(seed: int, n: int = 3, m: int = 2, dt: float = 0.1, delay: float = 0.0):
@@ -36,8 +36,12 @@ def _loop(seed: int, n: int = 3, m: int = 2, dt: float = 0.1, delay: float = 0.0
 
 
 def _radius_reference(P, K, delta, m):
-    """Independent reference: close δ with upper_lft_constant, the loop by sampled_data_radius."""
-    return sampled_data_radius(upper_lft_constant(P, np.diag(delta)), K, 1.0 / K.dt)
+    """Independent reference: close δ with upper_lft_constant, discretise the u → y plant with
+    python-control's ZOH, close the discrete loop u = K y by control.feedback (positive feedback)."""
+    Pd = upper_lft_constant(P, np.diag(delta))
+    G = control.c2d(control.ss(Pd.A, Pd.B[:, -1:], Pd.C[-1:], Pd.D[-1:, -1:]), K.dt, method="zoh")
+    cl = control.feedback(G, K, sign=+1)
+    return float(np.max(np.abs(control.poles(cl))))
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

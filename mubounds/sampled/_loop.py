@@ -168,7 +168,7 @@ def sampled_loop(plant, controller, blocks, *, computation_delay: float = 0.0) -
     (discrete, ``dt = T``, ``y → u`` on the plant's last outputs/inputs), see the module docstring.
 
     ``blocks``: the repetitions ``r_k`` of the real parameters (``[1] * 9`` for nine scalars), or their number
-    as an int. ``computation_delay``: τ ∈ [0, T] seconds between a sample and its command."""
+    as an int (0: the loop without parameters). ``computation_delay``: τ ∈ [0, T] seconds between a sample and its command."""
     P, a, b, c, d = _state_space(plant, "plant")
     K, ak, bk, ck, dk = _state_space(controller, "controller")
     if P.dt not in (0, None):
@@ -182,7 +182,7 @@ def sampled_loop(plant, controller, blocks, *, computation_delay: float = 0.0) -
         reps = [int(r) for r in blocks]
     except (TypeError, ValueError):
         raise MuInputError(f"blocks must be a list of positive repetitions or a count, got {blocks!r}") from None
-    if not reps or any(r < 1 for r in reps) or any(r != x for r, x in zip(reps, blocks)):
+    if any(r < 1 for r in reps) or any(r != x for r, x in zip(reps, blocks)):
         raise MuInputError(f"blocks must be positive integers, got {blocks!r}")
     nd = sum(reps)
     nmeas, ncon = K.ninputs, K.noutputs

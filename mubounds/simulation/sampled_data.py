@@ -52,6 +52,7 @@ import scipy.linalg
 import scipy.signal
 
 from ..errors import MuInputError, MuTypeError
+from ..sampled import sampled_loop
 
 __all__ = ["SimulationResult", "simulate_sampled_data", "simulate_continuous", "upper_lft_constant",
            "discretize_zoh", "sampled_data_radius", "sampled_data_eigen_gradients"]
@@ -266,8 +267,9 @@ def sampled_data_radius(plant, controller, controller_rate: float) -> float:
     The plant (continuous; only its last ``K.ninputs`` outputs and ``K.noutputs`` inputs are used) is
     discretised exactly for a control held over ``T`` (``Φ = e^{AT}``, ``Γ = ∫₀ᵀ e^{As} ds B₂``), the
     controller as in the simulation (ZOH of its own dynamics, ``u_j = C_d ξ_j + D_d y_j``,
-    ``y_j = C₂ x_j + D₂₂ u_j``), giving ``[x; ξ]_{j+1} = A_cl [x; ξ]_j``. With the held input the state
-    between samples is a fixed linear map of the sample's, so the loop is stable iff ``ρ(A_cl) < 1``."""
+    ``y_j = C₂ x_j + D₂₂ u_j``), giving ``[x; ξ]_{j+1} = A_cl [x; ξ]_j`` (:func:`mubounds.sampled.sampled_loop`
+    with no parameters). With the held input the state between samples is a fixed linear map of the
+    sample's, so the loop is stable iff ``ρ(A_cl) < 1``."""
     P = _as_ss(plant, "plant")
     K = _as_ss(controller, "controller")
     if _is_discrete(P):
@@ -276,14 +278,10 @@ def sampled_data_radius(plant, controller, controller_rate: float) -> float:
     nmeas, ncon = K.ninputs, K.noutputs
     if nmeas > P.noutputs or ncon > P.ninputs:
         raise MuInputError(f"controller ({ncon}×{nmeas}) does not fit a {P.noutputs}×{P.ninputs} plant")
-    a, b, c, d = _matrices(P)
-    b2, c2, d22 = b[:, -ncon:], c[-nmeas:], d[-nmeas:, -ncon:]
-    phi, gam = discretize_zoh(a, b2, T)
-    akd, bkd, ck, dk, f = _discrete_controller(K, T, controller_rate, d22)   # u = f (C_d ξ + D_d C2 x)
-    g = np.eye(nmeas) + d22 @ f @ dk         # y = g C2 x + D22 f C_d ξ
-    acl = np.block([[phi + gam @ f @ dk @ c2, gam @ f @ ck],
-                    [bkd @ g @ c2, akd + bkd @ d22 @ f @ ck]]) if akd.size else phi + gam @ f @ dk @ c2
-    return float(np.max(np.abs(np.linalg.eigvals(acl)))) if acl.size else 0.0
+    d22 = _matrices(P)[3][-nmeas:, -ncon:]
+    akd, bkd, ck, dk, _ = _discrete_controller(K, T, controller_rate, d22)
+    loop = sampled_loop(P, control.ss(akd, bkd, ck, dk, dt=T), 0)     # the one assembly of A_cl
+    return loop.radius(np.zeros(0)) if loop.order else 0.0
 
 
 def sampled_data_eigen_gradients(plant, controller, controller_rate: float, threshold: float):
