@@ -20,14 +20,18 @@ from pathlib import Path
 import numpy as np
 
 from mubounds.sampled import sampled_damping, sampled_stability_margin
+from mubounds.simulation import loop_margins, sampled_loop_margins, upper_lft_constant
 from mubounds.sampled._search import worst_damping, worst_radius
 from shuttle.actuators import CASES
 from shuttle.controllers import load_controller
-from shuttle.implementation import DEFAULT_DISCRETISATION, DISCRETISATIONS, READINGS, implemented_loop
+from shuttle.implementation import (DEFAULT_DISCRETISATION, DISCRETISATIONS, READINGS, discretise,
+                                   implemented_loop, implemented_plant)
+from shuttle.interconnection import NCON, NMEAS
+from shuttle.simulation import step_metrics, step_response
 
 from .progress import setup_logging
 
-__all__ = ["CONTROLLERS", "OMEGA_MIN", "analyse_pair", "falsify", "main"]
+__all__ = ["CONTROLLERS", "OMEGA_MIN", "analyse_pair", "falsify", "margins", "main"]
 
 log = logging.getLogger(__name__)
 
@@ -40,8 +44,26 @@ def _num(x: float):
     return None if x is None or not math.isfinite(x) else float(x)
 
 
+def margins(controller: str, case: str, delta) -> dict:
+    """Loop-at-a-time classical and disk margins at each actuator input and the multiloop disk margin, of the
+    20 Hz loop (default discretisation) and of the continuous loop, at the aero perturbation ``delta``."""
+    K = load_controller(controller)
+    P = upper_lft_constant(implemented_plant(case), np.diag(np.asarray(delta, float)))
+    out = {}
+    for name, res in (("20Hz", sampled_loop_margins(P, discretise(K), nmeas=NMEAS, ncon=NCON)),
+                      ("continuous", loop_margins(P, K, nmeas=NMEAS, ncon=NCON))):
+        out[name] = {"multiloop_disk_gm_db": _num(res.multiloop_disk_gain_margin_db),
+                     "multiloop_disk_pm_deg": _num(res.multiloop_disk_phase_margin_deg)}
+        for c in res.loop_at_a_time:
+            out[name][c.label] = {"gm_db": _num(c.gain_margin_db), "pm_deg": _num(c.phase_margin_deg),
+                                  "disk_gm_db": _num(c.disk_gain_margin_db),
+                                  "disk_pm_deg": _num(c.disk_phase_margin_deg)}
+    return out
+
+
 def analyse_pair(controller: str, case: str, *, node_budget: int = NODE_BUDGET) -> dict:
-    """Bracket on α* and the damping bounds of one (controller, case), default implementation."""
+    """Bracket on α*, the damping bounds, the margins (nominal and at the least-damped δ) and the bank-angle
+    step at the least-damped δ of one (controller, case), default implementation."""
     loop = implemented_loop(load_controller(controller), case)
     t0 = time.perf_counter()
     margin = sampled_stability_margin(loop, max_nodes=node_budget)
@@ -49,7 +71,13 @@ def analyse_pair(controller: str, case: str, *, node_budget: int = NODE_BUDGET) 
     damp = sampled_damping(loop, 1.0, omega_min=OMEGA_MIN, max_nodes=node_budget)
     t2 = time.perf_counter()
     assert margin.verify(loop) and damp.verify(loop)
-    return {"controller": controller, "case": case, "discretisation": DEFAULT_DISCRETISATION,
+    step = step_metrics(step_response(controller, case, damp.delta))
+    marg = {"nominal": margins(controller, case, np.zeros(9)), "least_damped": margins(controller, case, damp.delta)}
+    return {"margins": marg, "step_least_damped": {"overshoot_pct": _num(step.overshoot_pct),
+                                                    "settling_time": _num(step.settling_time),
+                                                    "peak_ny": _num(step.peak_ny),
+                                                    "peak_ele_rate": _num(step.peak_ele_rate)},
+            "controller": controller, "case": case, "discretisation": DEFAULT_DISCRETISATION,
             "reading": "guide",
             "alpha_lower": margin.lower, "alpha_upper": _num(margin.upper), "alpha_status": margin.status,
             "destabilising_delta": None if margin.delta is None else margin.delta.tolist(),
@@ -69,15 +97,26 @@ def falsify(controller: str, case: str, discretisation: str, reading: str) -> di
             "zeta_delta": d.tolist()}
 
 
+def _fmt(x, digits: int = 3) -> str:
+    return "∞" if x is None else f"{x:.{digits}g}"
+
+
+def _gp(p: dict, where: str) -> str:
+    e = p["margins"][where]["20Hz"]["u_ele"]
+    return f"{_fmt(e['gm_db'])} dB / {_fmt(e['pm_deg'])}°"
+
+
 def _markdown(pairs: list[dict], table: list[dict]) -> str:
     out = ["# The 20 Hz loop (Tustin controller, olsim with its all-pass, plus the hold)", "",
-           "| case | controller | α* bracket | status | ζ certified | ζ found | status | s |",
-           "|---|---|---|---|---|---|---|---|"]
+           "| case | controller | α* bracket | status | ζ certified | ζ found | status | elevon GM / PM, nominal |"
+           " elevon GM / PM at least-damped δ | multiloop disk GM | s |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in pairs:
         up = "∞" if p["alpha_upper"] is None else f"{p['alpha_upper']:.4g}"
         zc = "—" if p["zeta_certified"] is None else f"{p['zeta_certified']:.4g}"
         out.append(f"| {p['case']} | {p['controller']} | [{p['alpha_lower']:.3g}, {up}] | {p['alpha_status']} | "
-                   f"{zc} | {p['zeta_found']:.4g} | {p['zeta_status']} | "
+                   f"{zc} | {p['zeta_found']:.4g} | {p['zeta_status']} | {_gp(p, 'nominal')} | "
+                   f"{_gp(p, 'least_damped')} | {_fmt(p['margins']['nominal']['20Hz']['multiloop_disk_gm_db'])} dB | "
                    f"{p['seconds_margin'] + p['seconds_damping']:.1f} |")
     out += ["", "# Found worst cases for every discretisation and reading (checked points, not certificates)", "",
             "| case | controller | discretisation | reading | ρ nominal | ρ worst | ζ worst |", "|---|---|---|---|---|---|---|"]

@@ -4,8 +4,10 @@ r"""Nominal and perturbed bank-angle step responses (the seed's "Time Simulation
 constant real ``Δ = diag(δ₁ … δ₉)`` (``w_pert = Δ z_pert``; ``δ = None`` is the nominal plant), a step of
 ``amplitude`` rad (0.5 in the seed) in the bank-angle command (olsim input 11, 1-based), gust zero, and the
 controller on olsim outputs 20–24 → inputs 12–13. By default the simulation is sampled-data as on the
-Shuttle: plant integrated exactly at 200 Hz, controller discretised with a zero-order hold at 20 Hz
-(:func:`mubounds.simulation.simulate_sampled_data`); ``sampled=False`` gives the continuous loop.
+Shuttle: plant integrated exactly at 200 Hz, controller at 20 Hz as :mod:`shuttle.implementation` makes it
+(Tustin by default; :func:`mubounds.simulation.simulate_sampled_data`); ``sampled=False`` gives the
+continuous loop. :func:`sampled_loop_radius` and :func:`sampled_loop_constraints` keep the ZOH-equivalent
+controller: the synthesis constraint of k_mu (decision 0016), a stricter loop than the one flown.
 
 Recorded signals: olsim outputs 10–13 ``φ, n_y, r − 0.037φ, φ − φ_ideal`` and 14–19 the elevon and
 rudder ``[θ, θ̇, θ̈]`` (rad, rad/s, rad/s²; n_y in ft/s²), plus the commands ``u_ele, u_rud``.
@@ -27,6 +29,7 @@ from mubounds.simulation import (SimulationResult, sampled_data_eigen_gradients,
                                  simulate_continuous, simulate_sampled_data, upper_lft_constant)
 
 from .actuators import ActuatorCase, get_case
+from .implementation import CONTROLLER_RATE, DEFAULT_DISCRETISATION, discretise
 from .interconnection import NCON, NMEAS, olsim
 
 __all__ = ["BADPERTZ", "BADPERTZMU", "PLANT_RATE", "CONTROLLER_RATE", "StepResponse", "StepMetrics",
@@ -39,7 +42,6 @@ BADPERTZ.setflags(write=False)
 BADPERTZMU.setflags(write=False)
 
 PLANT_RATE = 200.0       # Hz, olsim integration (seed: simgui parameter window)
-CONTROLLER_RATE = 20.0   # Hz, controller implementation on the Shuttle
 N_PERT = 9
 SETTLING_BAND = 0.02     # ±2 % of the command
 
@@ -115,12 +117,14 @@ def _controller(controller) -> control.StateSpace:
 
 
 def step_response(controller, case: "str | ActuatorCase" = "original", delta=None, *, amplitude: float = 0.5,
-                  t_final: float = 10.0, sampled: bool = True) -> StepResponse:
+                  t_final: float = 10.0, sampled: bool = True,
+                  discretisation: str = DEFAULT_DISCRETISATION) -> StepResponse:
     """Bank-angle step response of ``olsim(case)`` closed with ``controller`` (a StateSpace or stored name).
 
     ``delta``: the 9 real aero perturbations closed as ``diag(delta)`` on olsim channels 1–9 (``None``:
     nominal), e.g. :data:`BADPERTZMU`. ``amplitude``: φ_cmd step (rad) at t = 0; gust zero. ``sampled``:
-    200 Hz plant / 20 Hz ZOH controller (True) or continuous loop (False).
+    200 Hz plant / 20 Hz controller (True) or continuous loop (False); ``discretisation``: how the 20 Hz
+    controller is made from the continuous one (:func:`shuttle.implementation.discretise`, Tustin by default).
     """
     case = get_case(case)
     K = _controller(controller)
@@ -137,7 +141,8 @@ def step_response(controller, case: "str | ActuatorCase" = "original", delta=Non
     delta_mat = np.diag(np.zeros(N_PERT) if d is None else d)
     kw = dict(nmeas=NMEAS, ncon=NCON, delta=delta_mat, plant_rate=PLANT_RATE)
     if sampled:
-        sim = simulate_sampled_data(P, K, t_final, w, controller_rate=CONTROLLER_RATE, **kw)
+        sim = simulate_sampled_data(P, discretise(K, discretisation), t_final, w, controller_rate=CONTROLLER_RATE,
+                                    **kw)
     else:
         sim = simulate_continuous(P, K, t_final, w, **kw)
     o = sim.output
