@@ -174,3 +174,36 @@ def test_bad_input_is_refused():
         certify_box(L, 1.0, kind="nope")
     with pytest.raises(MuInputError, match="bound"):
         sampled_damping(L, math.nan)
+
+
+def test_repeated_parameter_block_and_delay_are_certified_soundly():
+    """A repeated real block (δ₁ I₂) and a computation delay: the model's remainder holds, the bracket is
+    tight and no dense sample of the certified box is unstable."""
+    rng = np.random.default_rng(7)
+    n = 3
+    while True:
+        A = rng.standard_normal((n, n))
+        A -= (np.linalg.eigvals(A).real.max() + 0.7) * np.eye(n)
+        B = np.hstack([0.4 * rng.standard_normal((n, 3)), rng.standard_normal((n, 1))])
+        C = np.vstack([0.4 * rng.standard_normal((3, n)), rng.standard_normal((1, n))])
+        P = control.ss(A, B, C, np.zeros((4, 4)))
+        K = control.ss([[0.4]], [[1.0]], [[-0.2]], [[-0.3]], dt=0.1)
+        L = sampled_loop(P, K, [2, 1], computation_delay=0.03)
+        if L.radius(np.zeros(2)) < 0.97:
+            break
+    c, h = np.array([0.1, -0.2]), np.array([0.3, 0.2])
+    model = L.model(c, h)
+    for _ in range(300):
+        d = c + h * rng.uniform(-1, 1, 2)
+        err = np.abs(L.matrix(d) - model.center - np.tensordot(d - c, model.coef, axes=1))
+        assert np.all(err <= model.remainder + 1e-12)
+    res = sampled_stability_margin(L, alpha_max=8.0)
+    assert res.verify(L)
+    pts = res.lower * rng.uniform(-1, 1, (20000, 2))
+    lam = np.linalg.eigvals(np.stack([L.matrix(d) for d in pts[::20]]))
+    assert np.abs(lam).max() < 1.0
+    assert res.status == "bracketed"
+    # the repeated block enters both of its channels: the same loop built with three scalars δ₁, δ₁, δ₂
+    L3 = sampled_loop(P, K, 3, computation_delay=0.03)
+    d3 = np.array([res.delta[0], res.delta[0], res.delta[1]])
+    assert L3.radius(d3) == pytest.approx(L.radius(res.delta), rel=1e-12) and L.radius(res.delta) >= 1.0
