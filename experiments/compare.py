@@ -24,6 +24,7 @@ progress as a bar on a terminal. It writes (:mod:`experiments.store`)
 from __future__ import annotations
 
 import argparse
+import json
 import platform
 import time
 from pathlib import Path
@@ -82,6 +83,11 @@ def run(args) -> dict:
              for case in args.cases for a in ALL_ANALYSES if by_case(results, a).get(case)]
     parallel_calls(calls, parallel=args.parallel, workers=args.workers)
     log(f"per-case JSON and figures written under {out}/<case>/")
+    if args.sampled_budget > 0:
+        from .sampled_data import CONTROLLERS as SAMPLED, study as sampled_study
+        log("20 Hz sampled-data loops: α* brackets, damping, margins, implementations (experiments.sampled_data)")
+        sampled_study(out, tuple(args.cases), tuple(n for n in controllers if n in SAMPLED),
+                      node_budget=args.sampled_budget, workers=args.workers)
     cpu = sum(r.get("elapsed", 0.0) for r in results.values())
     regen = rounding = None
     if REF in args.cases and "k_h" in controllers:
@@ -123,7 +129,10 @@ def finish(out: Path, cases, run_info: dict, *, parallel: str = "jobs", workers:
     bad = check_summary(s)
     if bad:
         log("summary.json shape problems: " + "; ".join(bad))
-    doc, tables_md = report.build(data, cmp, figs, run_info, out, F=F, provenance=prov, reproducibility=drift)
+    sampled_file = out / "sampled_data.json"
+    sampled = json.loads(sampled_file.read_text()) if sampled_file.is_file() else None
+    doc, tables_md = report.build(data, cmp, figs, run_info, out, F=F, provenance=prov, reproducibility=drift,
+                                  sampled=sampled)
     (out / "tables.md").write_text(tables_md)
     csvs = write_csv(F, out)
     log(f"wrote {', '.join(p.name for p in csvs)}")
@@ -160,12 +169,17 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m experiments.compare", description=__doc__.split("\n")[0])
     add_common_arguments(p)
     p.add_argument("--resynth-wcperf", action="store_true", help="also run wcperf for k_h_resynth (~30 s per case)")
+    p.add_argument("--sampled-budget", type=int, default=100,
+                   help="boxes per certificate of the 20 Hz sampled-data analysis (experiments.sampled_data; "
+                        "0 skips it)")
     p.add_argument("--report-only", action="store_true",
                    help="do not compute: rebuild summary, tables, figures and report from DIR/<case>/*.json")
     p.add_argument("--strict-latex", action="store_true",
                    help="exit non-zero unless report.pdf builds without LaTeX errors and overfull boxes (CI)")
     args = p.parse_args(argv)
     check_arguments(p, args)
+    if args.sampled_budget < 0:
+        p.error(f"--sampled-budget must be ≥ 0 (0 skips the 20 Hz analysis), got {args.sampled_budget}")
     setup_logging()
     out = Path(args.out)
     try:

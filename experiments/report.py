@@ -393,8 +393,86 @@ def _slow(doc: Doc, F: Findings, fg: _Figures) -> None:
 # --------------------------------------------------------------------------------------------------
 # 4. summary
 
-def _summary(doc: Doc, F: Findings, fg: _Figures) -> None:
+#: The recommendation rule for the implemented loop (issue: "the loop that flies").
+FLIES_ALPHA, FLIES_ZETA = 1.0, 0.05
+
+
+def _g(x, digits: int = 3) -> str:
+    return "∞" if x is None else f"{x:.{digits}g}"
+
+
+def _flies(doc: Doc, sd: dict) -> None:
+    """The 20 Hz implementation: certified and found bounds per (case, controller), margins, implementations."""
+    pairs = sd["pairs"]
+    doc.h(2, "4.1 The loop that flies: the 20 Hz implementation")
+    doc.p("Every μ value above is of the continuous analysis model, whose actuators carry the guide's all-pass "
+          "“delay” (a 20 ms low-frequency lag). The Shuttle runs the controllers at 20 Hz: a zero-order hold "
+          "delays by 25 ms and sampling folds everything above 62.8 rad/s. Here each stored controller runs as its "
+          "Tustin emulation at 20 Hz on olsim with the all-pass and the hold (the guide's own simulation loop), and "
+          "the nine aero parameters range over the box. α* is the largest box scale for which every δ gives a "
+          "stable 20 Hz loop: its lower end is certified for every δ of the box (branch and bound on first-order "
+          "models with certified remainders), its upper end is a destabilising δ whose loop was checked. ζ is the "
+          "least damping of the modes above 1 rad/s over the box, found (checked δ) and certified where proved. "
+          "The no_delay case is a loop without the digital implementation's delay, analysed with the hold "
+          "only as it would fly.")
+    rows = []
+    for q in pairs:
+        e0 = q["margins"]["nominal"]["20Hz"]["u_ele"]
+        e1 = q["margins"]["least_damped"]["20Hz"]["u_ele"]
+        rows.append([q["case"], q["controller"], f"{_g(q['alpha_lower'])}–{_g(q['alpha_upper'], 4)}",
+                     f"{q['zeta_found']:.3f}", _g(q["zeta_certified"]),
+                     f"{_g(e0['gm_db'])} dB / {_g(e0['pm_deg'])}°", f"{_g(e1['gm_db'])} dB / {_g(e1['pm_deg'])}°",
+                     f"{_g(q['margins']['nominal']['20Hz']['multiloop_disk_gm_db'])} dB"])
+    doc.table("The 20 Hz loops (Tustin controllers): robust-stability margin α* (certified – destabilising), least "
+              "damping above 1 rad/s over the box (found, certified), elevon margins nominal and at the least-damped "
+              "δ, multiloop disk gain margin nominal.",
+              ["case", "controller", "α*", "ζ found", "ζ cert.", "elevon GM/PM", "at worst δ", "disk GM"], rows,
+              note=f"Certificates spent at most {sd.get('node_budget')} boxes each; “–” no certificate.")
+    ok = [q for q in pairs if q["alpha_lower"] >= FLIES_ALPHA and (q["zeta_certified"] or -1) >= FLIES_ZETA]
+    fail = [q for q in pairs if q["alpha_upper"] is not None and q["alpha_upper"] < FLIES_ALPHA]
+    weak = [q for q in pairs if q not in ok and q not in fail and q["zeta_found"] < FLIES_ZETA]
+    best_lower = max((q["alpha_lower"] for q in pairs), default=0.0)
+    pts = []
+    if ok:
+        pts.append("Certified robustly stable over the whole box with ζ ≥ 0.05 at 20 Hz: "
+                   + ", ".join(f"{q['controller']} ({q['case']})" for q in ok) + ".")
+    else:
+        pts.append(f"No stored controller's 20 Hz loop is certified robustly stable over the whole aero box: the "
+                   f"certificate proves boxes up to α = {best_lower:.3g} of it and no further within its budget. "
+                   "By the rule of this report (certified over the box, ζ ≥ 0.05) none can be recommended for "
+                   "flight yet; the verdicts below are on found δ only.")
+    if fail:
+        pts.append("Destabilised inside the box at 20 Hz (a checked δ): "
+                   + ", ".join(f"{q['controller']} on {q['case']} at α = {_g(q['alpha_upper'], 4)}" for q in fail)
+                   + ".")
+    if weak:
+        pts.append("Lightly damped at 20 Hz (ζ < 0.05 at a checked δ): "
+                   + ", ".join(f"{q['controller']} on {q['case']} (ζ = {q['zeta_found']:.3f})" for q in weak) + ".")
+    rest = [q for q in pairs if q not in ok and q not in fail and q not in weak]
+    if rest:
+        pts.append("Not contradicted by any δ found (stable to α ≥ 1, ζ ≥ 0.05 at the worst δ found), not "
+                   "certified: " + ", ".join(f"{q['controller']} ({q['case']}, α* ≤ {_g(q['alpha_upper'], 4)}, "
+                                             f"ζ {q['zeta_found']:.3f})" for q in rest) + ".")
+    doc.bullets(pts)
+    imp = [r for r in sd.get("implementations", []) if r["case"] == "original"]
+    if imp:
+        methods = sorted({(r["discretisation"], r["reading"]) for r in imp})
+        names = sorted({r["controller"] for r in imp})
+        look = {(r["controller"], r["discretisation"], r["reading"]): r for r in imp}
+        rows = [[n] + [f"{look[(n, m, r)]['zeta_worst_found']:.4f}" if (n, m, r) in look else "–"
+                       for m, r in methods] for n in names]
+        doc.table("How much the verdict depends on the implementation (original case): least damping above 1 rad/s "
+                  "at the worst δ found, per controller discretisation and reading of the implemented loop.",
+                  ["controller"] + [f"{m}, {r.replace('_', ' ')}" for m, r in methods], rows,
+                  note="guide: olsim with its all-pass plus the hold; hold only: the all-pass replaced by the hold. "
+                       "Checked points, not certificates (decision 0017: Tustin).")
+
+
+def _summary(doc: Doc, F: Findings, fg: _Figures, sampled: dict | None = None) -> None:
     doc.h(1, "4. Summary and comments")
+    if sampled:
+        _flies(doc, sampled)
+        doc.p("On the continuous analysis model:")
     pts = []
     for c in F.cases:
         b = F.best(c, "rp", F.stored)
@@ -505,7 +583,7 @@ def _suggestions(F: Findings) -> list:
 
 # --------------------------------------------------------------------------------------------------
 
-def build(data, cmp, figs, run_info, out, *, F: Findings, provenance=None, reproducibility=None):
+def build(data, cmp, figs, run_info, out, *, F: Findings, provenance=None, reproducibility=None, sampled=None):
     """The report as a :class:`~experiments.document.Doc` and the complete tables as Markdown."""
     st = run_info.get("settings") or {}
     fg = _Figures(figs)
@@ -517,7 +595,7 @@ def build(data, cmp, figs, run_info, out, *, F: Findings, provenance=None, repro
     _original(doc, F, fg)
     _delay(doc, F, fg)
     _slow(doc, F, fg)
-    _summary(doc, F, fg)
+    _summary(doc, F, fg, sampled)
     doc.label("body-end")
     doc.h(1, "5. References")
     doc.refs(REFERENCES)

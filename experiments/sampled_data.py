@@ -19,9 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mubounds.sampled import sampled_damping, sampled_stability_margin
+from mubounds.sampled import sampled_damping, sampled_stability_margin, worst_damping, worst_radius
 from mubounds.simulation import loop_margins, sampled_loop_margins, upper_lft_constant
-from mubounds.sampled._search import worst_damping, worst_radius
 from shuttle.actuators import CASES
 from shuttle.controllers import load_controller
 from shuttle.implementation import (DEFAULT_DISCRETISATION, DISCRETISATIONS, READINGS, discretise,
@@ -31,7 +30,8 @@ from shuttle.simulation import step_metrics, step_response
 
 from .progress import setup_logging
 
-__all__ = ["CONTROLLERS", "OMEGA_MIN", "analyse_pair", "falsify", "margins", "main"]
+__all__ = ["CONTROLLERS", "OMEGA_MIN", "STUDY_IMPLEMENTATIONS", "ALL_IMPLEMENTATIONS", "analyse_pair", "falsify",
+           "margins", "study", "main"]
 
 log = logging.getLogger(__name__)
 
@@ -126,28 +126,58 @@ def _markdown(pairs: list[dict], table: list[dict]) -> str:
     return "\n".join(out) + "\n"
 
 
+def _pair_job(job):
+    k, case, budget, implementations = job
+    pair = analyse_pair(k, case, node_budget=budget)
+    return pair, [falsify(k, case, m, r) for m, r in implementations]
+
+
+#: the implementation table of the study: every discretisation on the guide's reading, Tustin hold-only
+STUDY_IMPLEMENTATIONS = tuple((m, "guide") for m in DISCRETISATIONS) + ((DEFAULT_DISCRETISATION, "hold_only"),)
+ALL_IMPLEMENTATIONS = tuple((m, r) for m in DISCRETISATIONS for r in READINGS)
+
+
+def study(out: Path, cases=tuple(CASES), controllers=CONTROLLERS, *, node_budget: int = NODE_BUDGET,
+          implementations=STUDY_IMPLEMENTATIONS, workers: int = 1) -> dict:
+    """Every (case, controller): :func:`analyse_pair` and :func:`falsify` for ``implementations``, on
+    ``workers`` processes; writes ``out/sampled_data.json`` and ``out/sampled_data.md`` and returns the JSON."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    jobs = [(k, c, node_budget, tuple(implementations)) for c in cases for k in controllers]
+    t0 = time.perf_counter()
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            results = list(ex.map(_pair_job, jobs))
+    else:
+        results = [_pair_job(j) for j in jobs]
+    pairs = [r[0] for r in results]
+    table = [row for r in results for row in r[1]]
+    for p in pairs:
+        log.info("sampled-data %s/%s: %.3g ≤ α* ≤ %s, ζ found %.4f (certified %s)", p["case"], p["controller"],
+                 p["alpha_lower"], _fmt(p["alpha_upper"], 4), p["zeta_found"], _fmt(p["zeta_certified"], 3))
+    data = {"pairs": pairs, "implementations": table, "node_budget": node_budget, "omega_min": OMEGA_MIN,
+            "seconds": time.perf_counter() - t0}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sampled_data.json").write_text(json.dumps(data, indent=1))
+    (out / "sampled_data.md").write_text(_markdown(pairs, table))
+    log.info("wrote %s and %s (%.0f s)", out / "sampled_data.json", out / "sampled_data.md", data["seconds"])
+    return data
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.sampled_data", description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="results", help="output directory")
     ap.add_argument("--node-budget", type=int, default=NODE_BUDGET, help="boxes per certificate (≥ 1)")
     ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
+    ap.add_argument("--workers", type=int, default=2, help="processes (≥ 1)")
     args = ap.parse_args(argv)
     if args.node_budget < 1:
         ap.error("--node-budget must be ≥ 1")
+    if args.workers < 1:
+        ap.error("--workers must be ≥ 1")
     setup_logging()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    pairs, table = [], []
-    for case in CASES:
-        for k in args.controllers:
-            log.info("sampled-data: %s on %s", k, case)
-            pairs.append(analyse_pair(k, case, node_budget=args.node_budget))
-            for method in DISCRETISATIONS:
-                for reading in READINGS:
-                    table.append(falsify(k, case, method, reading))
-    (out / "sampled_data.json").write_text(json.dumps({"pairs": pairs, "implementations": table}, indent=1))
-    (out / "sampled_data.md").write_text(_markdown(pairs, table))
-    log.info("wrote %s and %s", out / "sampled_data.json", out / "sampled_data.md")
+    study(Path(args.out), controllers=tuple(args.controllers), node_budget=args.node_budget,
+          implementations=ALL_IMPLEMENTATIONS, workers=args.workers)
     return 0
 
 

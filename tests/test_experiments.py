@@ -30,7 +30,8 @@ CASES = ("original", "no_delay", "slow_actuators")
 def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
     rc = compare_main(["--out", str(out), "--points", "8", "--cases", ",".join(CASES), "--no-refine",
-                       "--wcperf-points", "4", "--alphas", "0,0.5,1", "--t-final", "4", "--grid-steps", "1", "--quiet"])
+                       "--wcperf-points", "4", "--alphas", "0,0.5,1", "--t-final", "4", "--grid-steps", "1", "--quiet",
+                       "--sampled-budget", "0"])
     return out, rc
 
 

@@ -29,7 +29,8 @@ from ._loop import SampledLoop, sampled_loop
 from ._search import mode_damping, worst_damping, worst_radius
 
 __all__ = ["SampledLoop", "sampled_loop", "BoxCertificate", "StabilityMargin", "DampingBound",
-           "certify_box", "sampled_stability_margin", "sampled_damping", "mode_damping"]
+           "certify_box", "sampled_stability_margin", "sampled_damping", "mode_damping", "worst_radius",
+           "worst_damping"]
 
 log = logging.getLogger(__name__)
 
