@@ -495,7 +495,8 @@ def _summary(doc: Doc, F: Findings, fg: _Figures, sampled: dict | None = None) -
     _step_paragraph(doc, F, fg)
     fg.place(doc, "step", "The 0.5 rad bank-angle step: bank angle and elevon rate, nominal (solid) and with the "
                           "worst-case Δ found for each case (dotted), on the original and the 90% actuators.")
-    doc.p("Comments and suggestions:")
+    doc.p("Comments and suggestions (on the continuous analysis model; for the 20 Hz loop see 4.1):" if sampled
+          else "Comments and suggestions:")
     doc.bullets(_suggestions(F))
 
 
