@@ -15,6 +15,8 @@ progress as a bar on a terminal. It writes (:mod:`experiments.store`)
   :data:`experiments.summary_schema.SUMMARY_SCHEMA`, checked on every write),
 * ``DIR/peaks.csv``, ``changes.csv``, ``wcperf.csv``, ``steps.csv`` (:mod:`experiments.study_tables`),
   ``DIR/tables.md``, the report's figures ``DIR/fig_*.png`` and cross-case overlays ``DIR/compare_*.png``,
+* ``DIR/sampled_data.json`` and ``sampled_data.md``: the 20 Hz sampled-data loops (:mod:`experiments.sampled_data`:
+  α* brackets, damping, margins, implementations; ``--sampled-budget 0`` skips it),
 * ``DIR/report.md``, ``DIR/report.tex`` and ``DIR/report.pdf`` when LaTeX is installed
   (:mod:`experiments.pdf`; ``--strict-latex`` fails on LaTeX errors and overfull boxes).
 
