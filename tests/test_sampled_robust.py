@@ -125,6 +125,12 @@ def test_forged_results_are_rejected():
     assert not dataclasses.replace(res, delta=res.delta * 0.5).verify(L)               # a stable "witness"
     cert = res.certificate
     assert not dataclasses.replace(res, certificate=dataclasses.replace(cert, leaves=cert.leaves[1:])).verify(L)
+    # a gap hidden by an overlap: one leaf replaced by a copy of another (same total volume if equal sizes)
+    same = [i for i in range(1, len(cert.leaves)) if np.allclose(cert.leaves[i, 2:], cert.leaves[0, 2:])]
+    assert same
+    forged = cert.leaves.copy()
+    forged[same[0]] = forged[0]
+    assert not dataclasses.replace(res, certificate=dataclasses.replace(cert, leaves=forged)).verify(L)
     damp = sampled_damping(L, 1.0, omega_min=0.5)
     assert not dataclasses.replace(damp, certified=damp.found + 0.01).verify(L)
     assert not dataclasses.replace(damp, found=damp.found + 0.01).verify(L)

@@ -139,7 +139,7 @@ class StabilityMargin:
 
     def verify(self, loop: SampledLoop) -> bool:
         """Re-check the destabilising δ exactly, and the certificate's leaves: each proved again, and together
-        they cover the box of ``lower`` (their volumes add up to it and each lies inside)."""
+        they cover the box of ``lower`` (each inside, pairwise disjoint, their volumes adding up to it)."""
         if self.delta is not None:
             if not (_point_value(loop, self.delta, "stability", 0.0) >= 1.0
                     and abs(np.max(np.abs(self.delta)) - self.upper) <= 1e-12 * max(1.0, self.upper)):
@@ -159,8 +159,15 @@ def _leaves_prove(loop, cert: BoxCertificate) -> bool:
     c, h = cert.leaves[:, :m], cert.leaves[:, m:]
     inside = np.all(np.abs(c) + h <= cert.bound * (1 + 1e-12))
     volume = np.sum(np.prod(h / cert.bound, axis=1))
-    if not inside or abs(volume - 1.0) > 1e-9:
+    if not inside or abs(volume - 1.0) > 1e-9 or np.any(h <= 0):
         return False
+    # pairwise disjoint (open interiors): with the volume adding up, the leaves tile the box
+    for i0 in range(0, len(c), 256):
+        ci, hi = c[i0:i0 + 256, None], h[i0:i0 + 256, None]
+        overlap = np.all(np.abs(ci - c[None]) < (hi + h[None]) * (1 - 1e-9), axis=2)
+        overlap[np.arange(len(ci)), np.arange(i0, i0 + len(ci))] = False
+        if overlap.any():
+            return False
     ok = (lambda v: v <= cert.target) if cert.kind == "stability" else (lambda v: v >= cert.target)
     return all(ok(_box_value(loop, ci, hi, cert.kind, cert.omega_min, cert.target)) for ci, hi in zip(c, h))
 
