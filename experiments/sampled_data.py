@@ -141,20 +141,30 @@ def study(out: Path, cases=tuple(CASES), controllers=CONTROLLERS, *, node_budget
           implementations=STUDY_IMPLEMENTATIONS, workers: int = 1) -> dict:
     """Every (case, controller): :func:`analyse_pair` and :func:`falsify` for ``implementations``, on
     ``workers`` processes; writes ``out/sampled_data.json`` and ``out/sampled_data.md`` and returns the JSON."""
-    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     jobs = [(k, c, node_budget, tuple(implementations)) for c in cases for k in controllers]
     t0 = time.perf_counter()
+    results = [None] * len(jobs)
+
+    def done(i, r):
+        results[i] = r
+        p = r[0]
+        log.info("[%d/%d] sampled-data %s/%s: %.3g ≤ α* ≤ %s, ζ found %.4f (certified %s)  (%.0f s)",
+                 sum(x is not None for x in results), len(jobs), p["case"], p["controller"], p["alpha_lower"],
+                 _fmt(p["alpha_upper"], 4), p["zeta_found"], _fmt(p["zeta_certified"], 3),
+                 time.perf_counter() - t0)
+
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
-            results = list(ex.map(_pair_job, jobs))
+            futures = {ex.submit(_pair_job, j): i for i, j in enumerate(jobs)}
+            for f in as_completed(futures):
+                done(futures[f], f.result())
     else:
-        results = [_pair_job(j) for j in jobs]
+        for i, j in enumerate(jobs):
+            done(i, _pair_job(j))
     pairs = [r[0] for r in results]
     table = [row for r in results for row in r[1]]
-    for p in pairs:
-        log.info("sampled-data %s/%s: %.3g ≤ α* ≤ %s, ζ found %.4f (certified %s)", p["case"], p["controller"],
-                 p["alpha_lower"], _fmt(p["alpha_upper"], 4), p["zeta_found"], _fmt(p["zeta_certified"], 3))
     data = {"pairs": pairs, "implementations": table, "node_budget": node_budget, "omega_min": OMEGA_MIN,
             "seconds": time.perf_counter() - t0}
     out.mkdir(parents=True, exist_ok=True)
