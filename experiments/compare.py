@@ -86,10 +86,11 @@ def run(args) -> dict:
     parallel_calls(calls, parallel=args.parallel, workers=args.workers)
     log(f"per-case JSON and figures written under {out}/<case>/")
     if args.sampled_budget > 0:
-        from .sampled_data import CONTROLLERS as SAMPLED, study as sampled_study
+        from .sampled_data import CONTROLLERS as SAMPLED, STUDY_IMPLEMENTATION_CASES, study as sampled_study
         log("20 Hz sampled-data loops: α* brackets, damping, margins, implementations (experiments.sampled_data)")
         sampled_study(out, tuple(args.cases), tuple(n for n in controllers if n in SAMPLED),
-                      node_budget=args.sampled_budget, workers=args.workers)
+                      node_budget=args.sampled_budget, implementation_cases=STUDY_IMPLEMENTATION_CASES,
+                      workers=args.workers)
     cpu = sum(r.get("elapsed", 0.0) for r in results.values())
     regen = rounding = None
     if REF in args.cases and "k_h" in controllers:
@@ -171,7 +172,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m experiments.compare", description=__doc__.split("\n")[0])
     add_common_arguments(p)
     p.add_argument("--resynth-wcperf", action="store_true", help="also run wcperf for k_h_resynth (~30 s per case)")
-    p.add_argument("--sampled-budget", type=int, default=100,
+    p.add_argument("--sampled-budget", type=int, default=50,
                    help="boxes per certificate of the 20 Hz sampled-data analysis (experiments.sampled_data; "
                         "0 skips it)")
     p.add_argument("--report-only", action="store_true",

@@ -404,7 +404,7 @@ def _g(x, digits: int = 3) -> str:
 def _flies(doc: Doc, sd: dict) -> None:
     """The 20 Hz implementation: certified and found bounds per (case, controller), margins, implementations."""
     pairs = sd["pairs"]
-    doc.h(2, "4.1 The loop that flies: the 20 Hz implementation")
+    doc.h(2, "The loop that flies: the 20 Hz implementation")
     doc.p("Every μ value above is of the continuous analysis model, whose actuators carry the guide's all-pass "
           "“delay” (a 20 ms low-frequency lag). The Shuttle runs the controllers at 20 Hz: a zero-order hold "
           "delays by 25 ms and sampling folds everything above 62.8 rad/s. Here each stored controller runs as its "
@@ -419,8 +419,8 @@ def _flies(doc: Doc, sd: dict) -> None:
     for q in pairs:
         e0 = q["margins"]["nominal"]["20Hz"]["u_ele"]
         e1 = q["margins"]["least_damped"]["20Hz"]["u_ele"]
-        rows.append([q["case"], q["controller"], f"{_g(q['alpha_lower'])}–{_g(q['alpha_upper'], 4)}",
-                     f"{q['zeta_found']:.3f}", _g(q["zeta_certified"]),
+        rows.append([q["case"].replace("_", " "), q["controller"], f"{_g(q['alpha_lower'])}–{_g(q['alpha_upper'], 4)}",
+                     f"{q['zeta_found']:.3f}", "–" if q["zeta_certified"] is None else f"{q['zeta_certified']:.3f}",
                      f"{_g(e0['gm_db'])} dB / {_g(e0['pm_deg'])}°", f"{_g(e1['gm_db'])} dB / {_g(e1['pm_deg'])}°",
                      f"{_g(q['margins']['nominal']['20Hz']['multiloop_disk_gm_db'])} dB"])
     doc.table("The 20 Hz loops (Tustin controllers): robust-stability margin α* (certified – destabilising), least "
@@ -495,8 +495,8 @@ def _summary(doc: Doc, F: Findings, fg: _Figures, sampled: dict | None = None) -
     _step_paragraph(doc, F, fg)
     fg.place(doc, "step", "The 0.5 rad bank-angle step: bank angle and elevon rate, nominal (solid) and with the "
                           "worst-case Δ found for each case (dotted), on the original and the 90% actuators.")
-    doc.p("Comments and suggestions (on the continuous analysis model; for the 20 Hz loop see 4.1):" if sampled
-          else "Comments and suggestions:")
+    doc.p("Comments and suggestions (on the continuous analysis model; the 20 Hz loop: the section above):"
+          if sampled else "Comments and suggestions:")
     doc.bullets(_suggestions(F))
 
 

@@ -30,7 +30,7 @@ from shuttle.simulation import step_metrics, step_response
 
 from .progress import setup_logging
 
-__all__ = ["CONTROLLERS", "OMEGA_MIN", "STUDY_IMPLEMENTATIONS", "ALL_IMPLEMENTATIONS", "analyse_pair", "falsify",
+__all__ = ["CONTROLLERS", "OMEGA_MIN", "STUDY_IMPLEMENTATIONS", "STUDY_IMPLEMENTATION_CASES", "ALL_IMPLEMENTATIONS", "analyse_pair", "falsify",
            "margins", "study", "main"]
 
 log = logging.getLogger(__name__)
@@ -132,18 +132,24 @@ def _pair_job(job):
     return pair, [falsify(k, case, m, r) for m, r in implementations]
 
 
+#: the cases whose implementation table the study computes (the report shows the original case's)
+STUDY_IMPLEMENTATION_CASES = ("original",)
+
+
 #: the implementation table of the study: every discretisation on the guide's reading, Tustin hold-only
 STUDY_IMPLEMENTATIONS = tuple((m, "guide") for m in DISCRETISATIONS) + ((DEFAULT_DISCRETISATION, "hold_only"),)
 ALL_IMPLEMENTATIONS = tuple((m, r) for m in DISCRETISATIONS for r in READINGS)
 
 
 def study(out: Path, cases=tuple(CASES), controllers=CONTROLLERS, *, node_budget: int = NODE_BUDGET,
-          implementations=STUDY_IMPLEMENTATIONS, workers: int = 1) -> dict:
-    """Every (case, controller): :func:`analyse_pair` and :func:`falsify` for ``implementations``, on
-    ``workers`` processes; writes ``out/sampled_data.json`` and ``out/sampled_data.md`` and returns the JSON."""
+          implementations=STUDY_IMPLEMENTATIONS, implementation_cases=None, workers: int = 1) -> dict:
+    """Every (case, controller): :func:`analyse_pair`, and :func:`falsify` for ``implementations`` on the
+    ``implementation_cases`` (default all), on ``workers`` processes; writes ``out/sampled_data.json`` and
+    ``out/sampled_data.md`` and returns the JSON."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    jobs = [(k, c, node_budget, tuple(implementations)) for c in cases for k in controllers]
+    jobs = [(k, c, node_budget, tuple(implementations) if implementation_cases is None or c in implementation_cases
+             else ()) for c in cases for k in controllers]
     t0 = time.perf_counter()
     results = [None] * len(jobs)
 

@@ -42,3 +42,5 @@ def test_report_section_says_plainly_what_fails(sd):
     assert q["alpha_upper"] < 1
     assert "Destabilised inside the box" in md and f"{q['alpha_upper']:.4g}" in md
     assert "No stored controller's 20 Hz loop is certified" in md
+    if q["zeta_certified"] is None:    # no damping certificate: a dash, never a number
+        assert f"| {q['zeta_found']:.3f} | – |" in md
