@@ -7,6 +7,12 @@ eigenproblem; :mod:`._cover`: the covering loop, every interval validated pointw
 the largest level; the lower bound comes from power iteration at the carving centres with the highest
 pointwise bounds, with its destabilising Δ.
 
+:meth:`PeakCertificate.verify` re-runs that argument on every interval (the crossing test, with ``Φ ≺ 0`` at
+the interval's centre), checks that the intervals cover the range without a gap and that ``upper`` is their
+largest level, and re-checks the lower bound's witness on ``M`` recomputed from the stored system. An
+incomplete covering (interval cap, time limit) reports ``upper = inf``: its level holds on the covered
+intervals only (``covered_upper``).
+
 A discrete-time system (period ``T``) is certified on the unit circle, ``M(e^{jωT})`` for ``ω ∈ [0, π/T]``:
 the covering runs on its bilinear map ``M_c(jν) = M(e^{jωT})``, ``ν = tan(ωT/2)``
 (:func:`mubounds.frequency.bilinear_data`), a monotone bijection of ``[0, π/T]`` onto ``[0, ∞]``, so an
@@ -28,7 +34,9 @@ from ..upper import mu_upper
 from ..results import LowerBound
 from ..structure import BlockStructure, as_structure
 from ..validation import check_frequencies, check_positive_float, check_positive_int
+from ..certificate import lmi_max_eig, scalings_commute
 from ._cover import CHECK_POINTS, Interval, _sample, cover, holds, interval_holds, response
+from ._kyp import crossings, whitened_q
 from ._lipschitz import lipschitz_check
 
 __all__ = ["mu_peak", "PeakCertificate", "Interval"]
@@ -42,15 +50,21 @@ REFINED_PEAKS, REFINE_EVALS = 3, 12
 # Largest relative disagreement ‖M_c(jν) − M(e^{jωT})‖ / max(1, ‖M‖) of the bilinear map at the grid: an error
 # δ in M moves Φ by ~2δβ², which must stay below the pointwise re-check's tolerance (CHECK_TOL = 1e-7).
 BILINEAR_AGREEMENT = 1e-8
+# verify(): relative distance from an interval's end within which a recomputed crossing is that end (the
+# covering puts the ends on the crossings; discrete time moves them through ω = 2·arctan(ν)/T), and the
+# tolerance of the lower bound's witness (its block norm against 1/lower, the eigenvalue 1 of MΔ).
+END_TOL = 1e-9
+WITNESS_TOL = 1e-6
 
 
 @dataclass(frozen=True)
 class PeakCertificate:
-    r"""``μ(M(jω)) ≤ upper`` for every ω in ``omega_range`` (when ``complete``), with the lower bound
+    r"""``μ(M(jω)) ≤ upper`` for every ω in ``omega_range``, with the lower bound
     ``lower ≤ μ(M(jω_lower))`` and its witness ``delta`` (``I − M(jω_lower)Δ`` singular, ``σ̄(Δ) = 1/lower``).
     ``intervals`` (k×3: ``ω_lo, ω_hi, level``, sorted) cover the range; ``scalings[i]`` certifies row i.
     ``uncovered`` lists what is left when the interval cap or the time limit was hit (``complete`` False:
-    ``upper`` then holds on the covered intervals only, and ``status`` says so).
+    ``upper`` is then ``inf`` — no bound on the range — and ``covered_upper``, the largest level, holds on the
+    covered intervals only; ``status`` says so). ``covered_upper == upper`` for a complete certificate.
 
     ``dt > 0``: a discrete-time system of period T; ``M(jω)`` above reads ``M(e^{jωT})``, ω ∈ [0, π/T]
     (every frequency is physical ω), ``_system`` holds the bilinear-mapped continuous realisation (the
@@ -75,6 +89,7 @@ class PeakCertificate:
     centres: tuple = field(default=(), repr=False)  # where each interval's scalings were computed
     dt: float = 0.0
     _discrete: tuple = field(default=(), repr=False)
+    covered_upper: float = float("inf")  # the largest level: a bound on the covered intervals only
 
     def _nu(self, omega) -> np.ndarray:
         """Frequencies of ``_system`` for physical ``omega``: ν = tan(ωT/2) (discrete), ω itself otherwise."""
@@ -86,44 +101,185 @@ class PeakCertificate:
         """Centre of the interval with the highest level (where the certified bound is set)."""
         return float(self.centres[int(np.argmax(self.intervals[:, 2]))])
 
-    def verify(self, points: int = 2 * CHECK_POINTS) -> bool:
-        """Re-check every interval's certificate at its ends and at ``points`` interior points placed
-        differently from the covering's own checks (discrete time: on the mapped system at ν and on
-        ``M(e^{jωT})`` evaluated directly at the same points), the intervals' union against the range, and the
-        lower bound's witness."""
-        A, B, C, D = self._system
-        iv = self.intervals
-        for (lo, hi, lev), sc in zip(iv, self.scalings):
-            if lev > self.upper * (1 + 1e-15):
-                return False
-            nu = _sample(*(float(x) for x in self._nu([lo, hi])), points, offset=0.31)
-            if not interval_holds(A, B, C, D, sc, float(lev), nu).all():
-                return False
-            if self.dt and not holds(response_of(*self._discrete, nu_to_omega(nu, self.dt), self.dt), sc,
-                                     float(lev)).all():
-                return False
+    def verify(self, points: int = 2 * CHECK_POINTS, *, sys=None, blk=None) -> bool:
+        """Re-run the argument that built the certificate (:meth:`failure` lists what is checked); ``True``
+        when every claim holds. ``sys`` / ``blk``: also check that the stored system and structure are these
+        (without them the certificate is checked against the system it stores)."""
+        return not self.failure(points, sys=sys, blk=blk)
+
+    def failure(self, points: int = 2 * CHECK_POINTS, *, sys=None, blk=None) -> str:
+        r"""Why the certificate is false (``""`` when it verifies). Checked, against the stored system:
+
+        * the data: the structure and shapes, the bilinear map of the stored discrete system (``dt > 0``);
+          with ``sys`` / ``blk``, that they are the stored system and structure;
+        * every interval: scalings with the structure (``P ≻ 0``, block diagonal, ``G`` on real blocks only),
+          ``Φ(jω) ≺ 0`` at its centre (inside it), **no crossing** of ``det Φ`` strictly inside it (the
+          Hamiltonian test of :mod:`._kyp`, as in the covering: with the strict sign at the centre this is
+          ``Φ ⪯ 0`` on the whole interval), and ``Φ ⪯ 0`` at its ends and ``points`` interior points
+          (discrete time: also on ``M(e^{jωT})`` evaluated directly);
+        * the covering: intervals sorted, inside ``omega_range``; when ``complete``, contiguous from ω_lo to
+          ω_hi with no gap, nothing ``uncovered``, ``upper`` = the largest level; when not, ``upper = inf``
+          (no bound on the range) and ``covered_upper`` the largest level;
+        * the lower bound: ``0 ≤ lower ≤ upper`` (and ≤ the level of any interval containing ``omega``);
+          for ``lower > 0`` the witness Δ at ``omega`` is structured, ``max σ̄(Δ_i) = 1/lower`` and
+          ``M(jω)Δ`` (``M(e^{jωT})Δ``, evaluated directly) has the eigenvalue 1 (``I − MΔ`` singular; a
+          test invariant under the D-scalings that leave μ unchanged)."""
+        try:
+            return self._failure(int(points), sys, blk)
+        except (np.linalg.LinAlgError, ValueError, TypeError, IndexError, MuInputError) as e:
+            return f"malformed certificate: {e}"
+
+    def _failure(self, points: int, sys, blk) -> str:
+        s = self.structure
+        if not isinstance(s, BlockStructure):
+            return "no block structure"
+        if blk is not None and as_structure(blk) != s:
+            return "the structure is not the one given"
+        if len(self._system) != 4:
+            return "no system"
+        A, B, C, D = (np.asarray(x) for x in self._system)
+        n = A.shape[0]
+        if (A.shape != (n, n) or B.shape != (n, s.m) or C.shape != (s.p, n) or D.shape != (s.p, s.m)
+                or not all(np.all(np.isfinite(x)) for x in (A, B, C, D))):
+            return "the stored system does not fit the structure"
+        dt = float(self.dt)
+        if not (np.isfinite(dt) and dt >= 0):
+            return f"invalid sampling period {self.dt!r}"
+        if dt:
+            if len(self._discrete) != 4:
+                return "a discrete certificate without its discrete system"
+            mapped = bilinear_data(*(np.asarray(x, float) for x in self._discrete))
+            for x, y in zip(mapped, (A, B, C, D)):
+                if x.shape != y.shape or not np.allclose(x, y, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(x).max(
+                        initial=0.0))):
+                    return "the mapped system is not the bilinear map of the discrete one"
+        elif self._discrete:
+            return "a continuous certificate with a discrete system"
+        if sys is not None:
+            Au, Bu, Cu, Du, Tu = system_data(sys)
+            mine = self._discrete if dt else (A, B, C, D)
+            if Tu != dt or any(np.shape(x) != np.shape(y) or not np.array_equal(np.asarray(x, float), y)
+                               for x, y in zip(mine, (Au, Bu, Cu, Du))):
+                return "the stored system is not the one given"
+
+        # the range and the intervals' table
+        w_lo, w_hi = (float(x) for x in self.omega_range)
+        if not (0.0 <= w_lo < w_hi) or (dt and w_hi > np.pi / dt * (1 + 1e-12)):
+            return f"invalid omega_range {self.omega_range!r}"
+        iv = np.asarray(self.intervals, float)
+        if iv.ndim != 2 or iv.shape[1] != 3 or len(iv) != len(self.scalings) or len(iv) != len(self.centres):
+            return "intervals, scalings and centres do not match"
+        if np.any(np.isnan(iv)) or not np.all(np.isfinite(iv[:, 2])) or np.any(iv[:, 2] <= 0):
+            return "an interval with an invalid level"
+        if np.any(iv[:, 0] > iv[:, 1]) or np.any(iv[:, 0] < w_lo) or np.any(iv[:, 1] > w_hi):
+            return "an interval outside omega_range (or with its ends reversed)"
+        if np.any(np.diff(iv[:, 0]) < 0):
+            return "the intervals are not sorted"
+        covered = float(iv[:, 2].max()) if len(iv) else np.inf
+        if not self.covered_upper == covered:
+            return f"covered_upper {self.covered_upper!r} is not the largest level {covered!r}"
+
+        # the bound's claim and the covering
         if self.complete:
-            lo, hi = self.omega_range
-            order = np.argsort(iv[:, 0])
-            reach = lo
-            for a, b, _ in iv[order]:
+            if self.uncovered:
+                return "complete, with uncovered pieces"
+            if not len(iv) or not self.upper == covered:
+                return f"upper {self.upper!r} is not the largest level {covered!r}"
+            if iv[0, 0] != w_lo:
+                return "the intervals do not start at ω_lo"
+            reach = w_lo
+            for a, b, _ in iv:
                 if a > reach:
-                    return False
+                    return f"a gap ({reach:.6g}, {a:.6g}) in the covering"
                 reach = max(reach, b)
-            if reach < hi:
-                return False
-        return self.lower_point is None or bool(self.lower_point.verify())
+            if reach != w_hi:
+                return "the intervals do not reach ω_hi"
+        else:
+            if not self.upper == np.inf:
+                return "an incomplete certificate claims a finite upper bound on the whole range"
+            if not self.uncovered:
+                return "incomplete, with nothing uncovered"
+
+        # every interval: the crossing test of the covering, re-run
+        for (lo, hi, lev), sc, wc in zip(iv, self.scalings, self.centres):
+            why = self._interval_failure(float(lo), float(hi), float(lev), sc, float(wc), points)
+            if why:
+                return f"interval [{lo:.6g}, {hi:.6g}] at level {lev:.6g}: {why}"
+
+        return self._lower_failure(iv)
+
+    def _interval_failure(self, lo: float, hi: float, lev: float, sc, wc: float, points: int) -> str:
+        A, B, C, D = self._system
+        ok, why = scalings_commute(self.structure, sc)
+        if not ok:
+            return why
+        if not lo <= wc <= hi:
+            return "the centre is outside the interval"
+        nu_lo, nu_hi, nu_c = (float(x) for x in self._nu([lo, hi, wc]))
+        # strictly certified at the centre: with no crossing inside, Φ ≺ 0 on the whole open interval
+        ev, slack = lmi_max_eig(response(A, B, C, D, np.array([nu_c]))[0], sc, lev)
+        if not ev + slack < 0:
+            return f"Φ is not negative definite at the centre (residual {ev:.3g})"
+        if hi > lo:
+            Bt, Ct, Dt, Q = whitened_q(B, C, D, sc, lev)
+            cr = crossings(A, Bt, Ct, Dt, Q)
+            if self.dt:
+                cr = nu_to_omega(cr, self.dt)
+            inside = (cr > lo * (1 + END_TOL)) & (cr < hi * (1 - END_TOL))
+            if np.any(inside):
+                return f"det Φ crosses zero inside, at ω = {float(cr[inside][0]):.6g}"
+        nu = _sample(nu_lo, nu_hi, points, offset=0.31)
+        if not interval_holds(A, B, C, D, sc, lev, nu).all():
+            return "Φ ⪯ 0 fails at a check point"
+        if self.dt and not holds(response_of(*self._discrete, nu_to_omega(nu, self.dt), self.dt), sc, lev).all():
+            return "Φ ⪯ 0 fails at a check point of the directly evaluated M(e^{jωT})"
+        return ""
+
+    def _lower_failure(self, iv: np.ndarray) -> str:
+        s, low, w = self.structure, float(self.lower), float(self.omega)
+        if not (np.isfinite(low) and low >= 0):
+            return f"invalid lower bound {self.lower!r}"
+        if not low <= self.upper:
+            return f"lower {low:.6g} > upper {self.upper:.6g}"
+        w_lo, w_hi = (float(x) for x in self.omega_range)
+        if not w_lo <= w <= w_hi:
+            return "the lower bound's frequency is outside omega_range"
+        if np.any((iv[:, 0] <= w) & (w <= iv[:, 1]) & (low > iv[:, 2] * (1 + 1e-12))):
+            return "lower exceeds the level certified at its own frequency"
+        lp = self.lower_point
+        if lp is not None and not (float(lp.value) == low and np.array_equal(np.asarray(lp.delta), self.delta)):
+            return "lower_point is not the certificate's lower bound"
+        if low == 0.0:
+            return ""
+        if self.dt:
+            M = response_of(*self._discrete, np.array([w]), self.dt)[0]
+        else:
+            M = response(*self._system, np.array([w]))[0]
+        delta = np.asarray(self.delta)
+        if delta.shape != (s.m, s.p) or not np.all(np.isfinite(delta)) or not s.contains(delta, tol=1e-8):
+            return "the witness Δ does not have the block structure"
+        if abs(float(np.max(s.block_norms(delta))) * low - 1.0) > WITNESS_TOL:
+            return "the witness's largest block norm is not 1/lower"
+        lam = np.linalg.eigvals(delta @ M)
+        if not lam.size or float(np.min(np.abs(lam - 1.0))) > WITNESS_TOL:
+            return "I − M(jω)Δ is not singular at the witness's frequency"
+        return ""
 
     def verify_rigorous(self, max_steps: int = 20000) -> tuple[bool | None, int, float]:
         """A proof that does not trust the pencil (:mod:`._lipschitz`): Lipschitz steps over the whole range at
         level ``upper``. Returns ``(True, steps, ω_hi)`` when proven, ``(False, steps, ω)`` where no scalings
         have a margin, ``(None, steps, ω)`` when ``max_steps`` ran out first (inconclusive: for stiff systems
         the bound ``‖C‖‖B‖/σ_min(jωI − A)²`` on the derivative makes the steps tiny). Discrete time: the walk
-        runs in ν on the mapped system; ω is reported."""
+        runs in ν on the mapped system; ω is reported. An incomplete certificate (``upper = inf``) is walked at
+        ``covered_upper``."""
         A, B, C, D = self._system
         iv = self.intervals.copy()
         iv[:, :2] = self._nu(iv[:, :2])
-        ok, steps, where = lipschitz_check(A, B, C, D, self.scalings, self.upper, *self._nu(self.omega_range),
+        # an incomplete certificate has upper = inf: the walk tries its covered level (and stops at a gap)
+        level = self.upper if np.isfinite(self.upper) else self.covered_upper
+        if not len(iv) or not np.isfinite(level):
+            return False, 0, float(self.omega_range[0])
+        ok, steps, where = lipschitz_check(A, B, C, D, self.scalings, level, *self._nu(self.omega_range),
                                            max_steps=max_steps, intervals=iv)
         if self.dt:
             where = float(nu_to_omega(where, self.dt))
@@ -193,7 +349,8 @@ def mu_peak(sys, blk, omega_range=None, *, eps: float = 2e-3, max_intervals: int
     M(e^{jωT})``, ``ν = tan(ωT/2)`` (ω = π/T ↔ ν = ∞; ``cond(A + I) > 10¹²`` refused), the intervals reported
     in ω. ``eps``: the carving margin (level ≥ (1 + eps)·the centre's bound: the result is within a few
     ``eps`` of the pointwise peak; docs/decisions/0013); ``max_intervals`` / ``time_limit``: caps, after which
-    the valid bound so far is returned with ``complete=False``. ``lower``: power iteration at the centres with
+    the intervals so far are returned with ``complete=False``, ``upper = inf`` and their largest level as
+    ``covered_upper``. ``lower``: power iteration at the centres with
     the highest bounds (``seed`` its random stream). ``blk``: the block structure (μ-Tools rows);
     ``check_stability``: refuse an unstable system (μ says nothing about robust stability otherwise);
     ``upper_options``: keywords for the point LMIs (:func:`mu_upper`). A single full block gives the H∞ norm
@@ -248,11 +405,13 @@ def mu_peak(sys, blk, omega_range=None, *, eps: float = 2e-3, max_intervals: int
     iv = iv[order]
     iv[:, :2] = physical(iv[:, :2])
     scs = tuple(intervals[k].scalings for k in order)
-    upper = float(iv[:, 2].max()) if len(iv) else float("inf")
+    covered_upper = float(iv[:, 2].max()) if len(iv) else float("inf")
+    # an incomplete covering bounds nothing on the whole range: upper = inf, the covered level apart
+    upper = covered_upper if complete else float("inf")
     status = "certified on the whole range" if complete else \
         (f"incomplete: {len(left)} piece(s) uncovered after {len(intervals)} intervals "
-         f"({'interval cap' if len(intervals) >= max_intervals else 'time limit'}); upper holds on the covered "
-         f"intervals only")
+         f"({'interval cap' if len(intervals) >= max_intervals else 'time limit'}); upper = inf, "
+         f"covered_upper = {covered_upper:.6g} holds on the covered intervals only")
     low_pt, w_low, delta = None, 0.0, np.zeros((s.m, s.p), complex)
     if lower:
         pts = sorted(centres, key=lambda t: -t[1])
@@ -266,4 +425,4 @@ def mu_peak(sys, blk, omega_range=None, *, eps: float = 2e-3, max_intervals: int
                            status, (w_lo, w_hi), left_w, len(centres), time.perf_counter() - t0,
                            low_pt, (A, B, C, D), s,
                            tuple(float(physical(intervals[k].centre)) for k in order), T,
-                           (Ad, Bd, Cd, Dd) if T else ())
+                           (Ad, Bd, Cd, Dd) if T else (), covered_upper)
