@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..structure import BlockStructure
+from ._witness import balance, balanced
 
 __all__ = ["Box", "real_blocks", "center_delta", "scaling", "shifted", "to_delta"]
 
@@ -82,13 +83,23 @@ def scaling(s: BlockStructure, box: Box, kappa: float) -> np.ndarray:
     return out
 
 
-def shifted(M: np.ndarray, s: BlockStructure, box: Box, kappa: float) -> tuple[np.ndarray, float]:
-    r"""``M̂ = (I − M D_c)^{-1} M S`` and the condition number of ``I − M D_c`` (``inf`` if singular)."""
-    A = np.eye(s.p) - M @ center_delta(s, box)
-    cond = float(np.linalg.cond(A))
+def shifted(M: np.ndarray, s: BlockStructure, box: Box, kappa: float, scale=None) -> tuple[np.ndarray, float]:
+    r"""``M̂ = (I − M D_c)^{-1} M S`` and the condition number of ``I − M D_c`` (``inf`` if singular).
+
+    Both are computed on the balanced problem (``scale = (d_z, d_w)`` from :func:`._witness.balance`, computed
+    if not given): ``D_z (I − M D_c) D_z^{-1} = I − M_b D_c`` with ``M_b = D_z M D_w^{-1}`` (``D_c`` and ``S``
+    commute with the block scalings), so the condition number — the test whether the leaf's centre is
+    (nearly) singular — does not depend on how ``M`` is scaled, and ``M̂ = D_z^{-1}(I − M_b D_c)^{-1} M_b S D_w``
+    is the same matrix, solved without the scaling's rounding."""
+    dz, dw = balance(M, s) if scale is None else scale
+    Mb = balanced(M, (dz, dw))
+    A = np.eye(s.p) - Mb @ center_delta(s, box)
+    with np.errstate(all="ignore"):
+        cond = float(np.linalg.cond(A))
     if not np.isfinite(cond) or cond > 1e12:
         return np.full((s.p, s.m), np.nan, complex), np.inf
-    return np.linalg.solve(A, M * scaling(s, box, kappa)[None, :]), cond
+    X = np.linalg.solve(A, Mb * scaling(s, box, kappa)[None, :])
+    return X / dz[:, None] * dw[None, :], cond
 
 
 def to_delta(s: BlockStructure, box: Box, kappa: float, delta_hat: np.ndarray) -> np.ndarray:

@@ -15,9 +15,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import inspect
+
+from ..errors import MuInputError, MuTypeError
 from ..frequency import frequency_response
 from ..structure import as_structure
-from ..validation import check_positive_int
+from ..validation import check_options, check_positive_int
 from ._search import mu_bnb
 
 __all__ = ["PeakBnb", "bnb_at_peak"]
@@ -54,10 +57,29 @@ def bnb_at_peak(sys, blk, sweep, *, rtol: float = 0.01, max_points: int | None =
     a time budget, the result does not depend on the machine's speed or load."""
     t0 = time.perf_counter()
     s = as_structure(blk)
+    allowed = {n for n, p in inspect.signature(mu_bnb).parameters.items() if p.kind is p.KEYWORD_ONLY}
+    options = check_options(options, allowed - {"rtol", "goal"}, "options (the keywords passed on to mu_bnb)")
+    if max_points is not None:
+        max_points = check_positive_int(max_points, "max_points")
     lower, lower_w = float(sweep.peak_lower), float(sweep.peak_lower_omega)
-    if known_lower is not None and float(known_lower[0]) > lower:
-        lower, lower_w = float(known_lower[0]), float(known_lower[1])
+    if known_lower is not None:
+        try:
+            kv, kw = float(known_lower[0]), float(known_lower[1])
+        except (TypeError, ValueError, IndexError):
+            raise MuTypeError(f"known_lower must be a pair (value, ω), got {known_lower!r}") from None
+        if not (np.isfinite(kv) and kv >= 0 and np.isfinite(kw) and kw >= 0):
+            raise MuInputError(f"known_lower must be a finite pair (value ≥ 0, ω ≥ 0), got {known_lower!r}")
+        if kv > lower:
+            lower, lower_w = kv, kw
+    if extra is not None and not isinstance(extra, dict):
+        raise MuTypeError(f"extra must be a dict {{ω: upper bound}}, got {type(extra).__name__}")
     extra = dict(extra or {})
+    try:
+        ex = np.array([list(extra), list(extra.values())], dtype=float)
+    except (TypeError, ValueError):
+        raise MuTypeError("extra must map frequencies to upper bounds (numbers)") from None
+    if not np.all(np.isfinite(ex)) or np.any(ex < 0):
+        raise MuInputError("extra must map finite frequencies ω ≥ 0 to finite upper bounds ≥ 0 (NaN/Inf given)")
     omegas = np.r_[np.asarray(sweep.omega, float), float(sweep.peak_omega), list(extra)]
     uppers = np.r_[np.asarray(sweep.upper, float), float(sweep.peak), list(extra.values())]
     order = np.argsort(-uppers, kind="stable")
@@ -91,5 +113,5 @@ def bnb_at_peak(sys, blk, sweep, *, rtol: float = 0.01, max_points: int | None =
         uppers[omegas == w] = np.minimum(uppers[omegas == w], r.upper)
     k = int(np.argmax(uppers))
     upper = float(uppers[k])
-    gap = upper / lower - 1 if lower > 0 else np.inf
+    gap = 0.0 if upper <= 0 else (upper / lower - 1 if lower > 0 else np.inf)   # μ = 0 certified: no gap
     return PeakBnb(upper, float(omegas[k]), lower, lower_w, gap, done, time.perf_counter() - t0)

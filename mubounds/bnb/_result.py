@@ -23,6 +23,7 @@ from ..certificate import check_upper_certificate
 from ..results import LowerBound, UpperBound
 from ..structure import BlockStructure
 from ._box import Box, shifted
+from ._witness import balance, block_nilpotent, check_singular_witness
 
 __all__ = ["Status", "Leaf", "BnbCheck", "BnbResult"]
 
@@ -36,6 +37,7 @@ class Status(str, enum.Enum):
     TIME_LIMIT = "time limit reached: bounds valid, gap not reached"
     NO_REAL = "no real parameters: the LMI bound of the root is returned"
     NO_LOWER = "no destabilising Δ found: the upper bound is certified for the cube searched"
+    ZERO = "μ = 0 exactly: MΔ is nilpotent for every structured Δ (acyclic block pattern of M)"
 
 
 @dataclass(frozen=True)
@@ -65,7 +67,7 @@ class BnbCheck:
 class BnbResult:
     r"""``lower ≤ μ_Δ(M) ≤ upper`` from a branch and bound over the real parameters.
 
-    ``gap = upper/lower − 1`` (``inf`` without a lower bound); ``witness`` is the checked
+    ``gap = upper/lower − 1`` (``inf`` without a lower bound, ``0`` when ``upper = 0``); ``witness`` is the checked
     :class:`~mubounds.results.LowerBound` (its Δ makes ``I − MΔ`` singular), ``root`` the LMI bound of ``M``
     itself, ``leaves`` the partition of ``[−k0, k0]^n`` certifying ``upper`` (see the module docstring),
     ``nodes`` the number of shifted LMI problems solved, ``status`` a :class:`Status`.
@@ -89,8 +91,20 @@ class BnbResult:
         (recomputed) against its scalings, the margins, that the leaves' paths tile the root cube, and that
         ``upper`` follows from them."""
         M, s = self.matrix, self.structure
-        if not self.witness.verify() or abs(self.witness.value - self.lower) > 1e-12 * max(self.lower, 1e-300):
-            return BnbCheck(False, "lower-bound witness does not check")
+        w = self.witness
+        if not (np.isfinite(self.lower) and np.isfinite(self.upper) and 0 <= self.lower <= self.upper):
+            return BnbCheck(False, f"the bounds are not ordered: lower {self.lower!r} > upper {self.upper!r}")
+        if (w.structure != s or np.shape(w.matrix) != np.shape(M) or not np.array_equal(w.matrix, M)
+                or np.shape(w.delta) != (s.m, s.p)):
+            return BnbCheck(False, "the lower-bound witness belongs to another problem")
+        if abs(w.value - self.lower) > 1e-12 * max(self.lower, 1e-300):
+            return BnbCheck(False, "lower differs from its witness's value")
+        chk = check_singular_witness(M, s, w.delta, self.lower, tol=1e-6, scale=balance(M, s))
+        if not chk:
+            return BnbCheck(False, f"lower-bound witness does not check: {chk.reason}")
+        if self.status is Status.ZERO:
+            ok = self.lower == 0 and block_nilpotent(M, s)
+            return BnbCheck(ok, "" if ok else "μ = 0 claimed but MΔ is not nilpotent for every structured Δ")
         if not self.root.verify():
             return BnbCheck(False, "root certificate does not check")
         if not self.leaves:
@@ -101,12 +115,13 @@ class BnbResult:
         if not _tiles(root, [lf.path for lf in self.leaves]):
             return BnbCheck(False, "the leaves do not tile the root cube")
         margin = self.k0
+        scale = balance(M, s)
         for lf in self.leaves:
             box = _follow(root, lf.path)
             if not (np.allclose(box.center, lf.box.center, rtol=0, atol=0)
                     and np.allclose(box.radius, lf.box.radius, rtol=0, atol=0)):
                 return BnbCheck(False, f"leaf {lf.path} does not name its box")
-            m = _leaf_margin(M, s, lf, box, self.root.value, tol)
+            m = _leaf_margin(M, s, lf, box, self.root.value, tol, scale)
             if m is None or m < lf.margin * (1 - 1e-12):
                 return BnbCheck(False, f"leaf {lf.path} ({lf.kind}): margin not certified")
             margin = min(margin, lf.margin)
@@ -142,7 +157,7 @@ def _tiles(root: Box, paths) -> bool:
     return all(p not in children for p in leaves) and (() in children or leaves == {()})
 
 
-def _leaf_margin(M, s, lf: Leaf, box: Box, root_value: float, tol: float) -> float | None:
+def _leaf_margin(M, s, lf: Leaf, box: Box, root_value: float, tol: float, scale=None) -> float | None:
     """The margin the leaf's kind certifies, recomputed from ``M`` (None if it does not check)."""
     if lf.kind == "far":
         return box.distance
@@ -150,7 +165,7 @@ def _leaf_margin(M, s, lf: Leaf, box: Box, root_value: float, tol: float) -> flo
         return max(box.distance, 1.0 / root_value if root_value > 0 else np.inf)
     if lf.kind != "safe" or lf.bound is None:
         return None
-    Mh, cond = shifted(M, s, box, lf.kappa)
+    Mh, cond = shifted(M, s, box, lf.kappa, scale)
     if not np.isfinite(cond):
         return None
     u = lf.bound.value
