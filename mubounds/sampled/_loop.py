@@ -228,5 +228,5 @@ def sampled_loop(plant, controller, blocks, *, computation_delay: float = 0.0) -
         raise MuInputError("I − D_K·D22 is singular: the sampled loop is ill-posed")
     zu = np.vstack([b1, np.zeros((ncon, nd))])
     zw = np.hstack([c1, d12])
-    return SampledLoop(n=n, z0=z0, zk=zk, zu=zu, zw=zw, reps=tuple(reps), c20=c2, c2k=c2k, d22=d22, controller=(ak, bk, ck, dk), period=T,
-                       delay=tau)
+    return SampledLoop(n=n, z0=z0, zk=zk, zu=zu, zw=zw, reps=tuple(reps), c20=c2, c2k=c2k, d22=d22,
+                       controller=(ak, bk, ck, dk), period=T, delay=tau)

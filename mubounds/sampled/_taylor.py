@@ -175,7 +175,7 @@ def _eigen_coordinates(x: np.ndarray) -> np.ndarray:
 
 def expm_taylor(z: Taylor, t: float, left: np.ndarray | None = None, right: np.ndarray | None = None,
                 factors: tuple | None = None) -> Taylor:
-    r"""The model of ``L e^{Z(δ) t} R`` for an affine model ``Z`` (``z.eps == 0``) and constant ``L``, ``R``
+    r"""The model of ``L e^{Z(δ) t} R`` for an affine model ``Z`` (no remainder) and constant ``L``, ``R``
     (default identities).
 
     Centre ``L e^{Z_c t} R``, coefficients ``L L_exp(Z_c t, Z_k t) R`` (Fréchet derivatives). With
