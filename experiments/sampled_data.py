@@ -158,7 +158,8 @@ def study(out: Path, cases=tuple(CASES), controllers=CONTROLLERS, *, node_budget
         p = r[0]
         log.info("[%d/%d] sampled-data %s/%s: %.3g ≤ α* ≤ %s, ζ found %.4f (certified %s)  (%.0f s)",
                  sum(x is not None for x in results), len(jobs), p["case"], p["controller"], p["alpha_lower"],
-                 _fmt(p["alpha_upper"], 4), p["zeta_found"], _fmt(p["zeta_certified"], 3),
+                 _fmt(p["alpha_upper"], 4), p["zeta_found"],
+                 "none" if p["zeta_certified"] is None else f"{p['zeta_certified']:.3g}",
                  time.perf_counter() - t0)
 
     if workers > 1:
