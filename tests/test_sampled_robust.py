@@ -65,16 +65,20 @@ def test_computation_delay_of_a_full_sample_is_one_step():
     assert L.radius(np.zeros(2)) == pytest.approx(ref, rel=1e-8)
 
 
+def _assert_remainder_holds(L, c, h, rng, samples):
+    """At random δ of the box, |A_cl(δ) − centre − first-order part| stays within the model's remainder."""
+    model = L.model(c, h)
+    for _ in range(samples):
+        d = c + h * rng.uniform(-1, 1, c.size)
+        err = np.abs(L.matrix(d) - model.center - np.tensordot(d - c, model.coef, axes=1))
+        assert np.all(err <= model.remainder + 1e-12)
+
+
 @pytest.mark.parametrize("seed,delay", [(0, 0.0), (1, 0.0), (2, 0.04), (3, 0.1)])
 def test_taylor_remainder_bounds_hold_entrywise(seed, delay):
     P, K, L = _loop(seed, delay=delay)
     rng = np.random.default_rng(10 + seed)
-    c, h = np.array([0.2, -0.1]), np.array([0.4, 0.3])
-    model = L.model(c, h)
-    for _ in range(500):
-        d = c + h * rng.uniform(-1, 1, 2)
-        err = np.abs(L.matrix(d) - model.center - np.tensordot(d - c, model.coef, axes=1))
-        assert np.all(err <= model.remainder + 1e-12)
+    _assert_remainder_holds(L, np.array([0.2, -0.1]), np.array([0.4, 0.3]), rng, 500)
 
 
 def test_eigenvalues_stay_in_their_enclosure():
@@ -197,12 +201,7 @@ def test_repeated_parameter_block_and_delay_are_certified_soundly():
         L = sampled_loop(P, K, [2, 1], computation_delay=0.03)
         if L.radius(np.zeros(2)) < 0.97:
             break
-    c, h = np.array([0.1, -0.2]), np.array([0.3, 0.2])
-    model = L.model(c, h)
-    for _ in range(300):
-        d = c + h * rng.uniform(-1, 1, 2)
-        err = np.abs(L.matrix(d) - model.center - np.tensordot(d - c, model.coef, axes=1))
-        assert np.all(err <= model.remainder + 1e-12)
+    _assert_remainder_holds(L, np.array([0.1, -0.2]), np.array([0.3, 0.2]), rng, 300)
     res = sampled_stability_margin(L, alpha_max=8.0)
     assert res.verify(L)
     pts = res.lower * rng.uniform(-1, 1, (20000, 2))
