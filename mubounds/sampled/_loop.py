@@ -29,7 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import MuInputError, MuTypeError
+from ..errors import MuInputError
+from ..frequency import system_data
 from ._taylor import Taylor, affine, block, constant, expm_taylor
 
 __all__ = ["SampledLoop", "sampled_loop"]
@@ -114,20 +115,6 @@ class SampledLoop:
         return float(np.max(np.abs(np.linalg.eigvals(self.matrix(delta)))))
 
 
-def _state_space(sys, name: str):
-    import control
-    if isinstance(sys, control.TransferFunction):
-        sys = control.ss(sys)
-    if not isinstance(sys, control.StateSpace):
-        raise MuTypeError(f"{name} must be a control.StateSpace, got {type(sys).__name__}")
-    mats = [np.atleast_2d(np.asarray(x, float)) for x in (sys.A, sys.B, sys.C, sys.D)]
-    n, m, p = sys.nstates, sys.ninputs, sys.noutputs
-    a, b, c, d = (mats[0].reshape(n, n), mats[1].reshape(n, m), mats[2].reshape(p, n), mats[3].reshape(p, m))
-    if not all(np.all(np.isfinite(x)) for x in (a, b, c, d)):
-        raise MuInputError(f"{name} has NaN or Inf entries")
-    return sys, a, b, c, d
-
-
 def _modal(a: np.ndarray) -> np.ndarray:
     """A real ``S`` with ``S⁻¹AS`` block diagonal (real 2×2 blocks for complex pairs), columns of unit norm;
     the identity when the eigenvectors are ill-conditioned. Coordinates only: ``A_cl``'s eigenvalues do not
@@ -169,13 +156,12 @@ def sampled_loop(plant, controller, blocks, *, computation_delay: float = 0.0) -
 
     ``blocks``: the repetitions ``r_k`` of the real parameters (``[1] * 9`` for nine scalars), or their number
     as an int (0: the loop without parameters). ``computation_delay``: τ ∈ [0, T] seconds between a sample and its command."""
-    P, a, b, c, d = _state_space(plant, "plant")
-    K, ak, bk, ck, dk = _state_space(controller, "controller")
-    if P.dt not in (0, None):
-        raise MuInputError(f"plant must be continuous-time (dt = 0), got dt = {P.dt}")
-    if K.dt in (0, None) or K.dt is True:
+    a, b, c, d, tp = system_data(plant)
+    ak, bk, ck, dk, T = system_data(controller)
+    if tp:
+        raise MuInputError(f"plant must be continuous-time (dt = 0), got dt = {tp}")
+    if not T:
         raise MuInputError("controller must be discrete-time with a numeric period dt = T (discretise it first)")
-    T = float(K.dt)
     if isinstance(blocks, (int, np.integer)) and not isinstance(blocks, bool):
         blocks = [1] * int(blocks)
     try:
@@ -185,9 +171,9 @@ def sampled_loop(plant, controller, blocks, *, computation_delay: float = 0.0) -
     if any(r < 1 for r in reps) or any(r != x for r, x in zip(reps, blocks)):
         raise MuInputError(f"blocks must be positive integers, got {blocks!r}")
     nd = sum(reps)
-    nmeas, ncon = K.ninputs, K.noutputs
-    if nd + nmeas > P.noutputs or nd + ncon > P.ninputs:
-        raise MuInputError(f"plant ({P.noutputs}×{P.ninputs}) has too few channels for {nd} parameter channels "
+    nmeas, ncon = dk.shape[1], dk.shape[0]
+    if nd + nmeas > d.shape[0] or nd + ncon > d.shape[1]:
+        raise MuInputError(f"plant ({d.shape[0]}×{d.shape[1]}) has too few channels for {nd} parameter channels "
                            f"and a {ncon}×{nmeas} controller")
     try:
         tau = float(computation_delay)
