@@ -24,7 +24,7 @@ study: setup
 	$(PY) -m experiments.compare --out $(OUT)
 
 test: setup
-	$(PY) -m pytest -n 2
+	$(PY) -m pytest -n 2 -rs --durations=15
 
 bench: setup
 	$(PY) -m benchmarks

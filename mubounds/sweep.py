@@ -30,6 +30,9 @@ from .validation import as_matrix_stack, check_frequencies, check_options
 
 __all__ = ["SweepResult", "Progress", "mu_sweep"]
 
+# Relative slack when a headline number is compared with the certificate it came from (they are copies).
+_TIE = 1e-12
+
 
 
 @dataclass(frozen=True)
@@ -60,11 +63,50 @@ class SweepResult:
     certificate: "PeakCertificate | None" = field(default=None, repr=False)
     dt: float = 0.0
 
-    def verify(self) -> bool:
-        """Re-check every certificate (upper scalings and lower witnesses), grid and peak."""
-        pts = list(self.upper_points) + list(self.lower_points)
-        pts += [p for p in (self.peak_upper_point, self.peak_lower_point) if p is not None]
-        return all(bool(p.verify()) for p in pts) and (self.certificate is None or self.certificate.verify())
+    def verify(self, sys=None) -> bool:
+        """Re-check every certificate (upper scalings and lower witnesses) and that the headline numbers are
+        theirs; with ``sys``, also that the certificates are of ``M(jω)`` (``M(e^{jωT})``) of that system."""
+        return self.failure(sys) == ""
+
+    def failure(self, sys=None) -> str:
+        """Why :meth:`verify` fails ("" when it holds)."""
+        w = np.asarray(self.omega, float)
+        ups, los = list(self.upper_points), list(self.lower_points)
+        if len(ups) != w.size or (los and len(los) != w.size) or np.shape(self.upper) != w.shape:
+            return "grid, bounds and certificates differ in length"
+        # an upper bound may be reported above its certificate's value, never below; a lower bound never above
+        if np.any(np.asarray(self.upper, float) < np.array([p.value for p in ups]) * (1 - _TIE)):
+            return "a grid upper bound is below its certificate's value"
+        if los and np.any(np.asarray(self.lower, float) > np.array([p.value for p in los]) * (1 + _TIE)):
+            return "a grid lower bound is above its witness's value"
+        if not los and np.any(np.asarray(self.lower, float) != 0):
+            return "lower bounds without witnesses"
+        pk, pl = self.peak_upper_point, self.peak_lower_point
+        if pk is None or self.peak < pk.value * (1 - _TIE) or self.peak < np.max(self.upper, initial=0.0) * (1 - _TIE):
+            return "peak is below its certificate or below a grid bound"
+        if los and (pl is None or self.peak_lower > pl.value * (1 + _TIE)
+                    or not np.array_equal(np.asarray(self.peak_delta), np.asarray(pl.delta))):
+            return "peak_lower is not its witness's value (or peak_delta is another Δ)"
+        for p in ups + los + [q for q in (pk, pl) if q is not None]:
+            if not p.verify():
+                return "a point's certificate does not check"
+        if sys is not None:
+            from .frequency import frequency_response
+
+            at = np.r_[w, self.peak_omega] if not los else np.r_[w, self.peak_omega, self.peak_lower_omega]
+            grid = np.unique(at)
+            got = frequency_response(sys, grid)[np.searchsorted(grid, at)]
+            mats = [p.matrix for p in ups] + [pk.matrix] + ([pl.matrix] if los else [])
+            for k, (a, b) in enumerate(zip(got, mats)):
+                if not np.allclose(a, b, rtol=1e-9, atol=1e-12 * max(1.0, float(np.abs(a).max()))):
+                    return f"the certificate at ω = {at[k]:.6g} is not of this system's M"
+            for a, p in zip(got, los):
+                if not np.allclose(a, p.matrix, rtol=1e-9, atol=1e-12 * max(1.0, float(np.abs(a).max()))):
+                    return "a lower bound's witness is not of this system's M"
+        if self.certificate is not None:
+            if not (self.certificate.verify(sys=sys) if sys is not None else self.certificate.verify()):
+                return "the whole-axis certificate does not check"
+        return ""
 
 
 class Progress:

@@ -68,9 +68,9 @@ def test_a_sub_range_and_the_interval_cap():
     assert r.complete and r.verify()
     assert r.intervals[:, 0].min() == 0.5 and r.intervals[:, 1].max() == 20.0
     capped = mu_peak(control.tf([9.0], [1, 6e-6, 9.0]), [[1, 1]], max_intervals=1)
-    assert capped.verify() and capped.status.startswith(("incomplete", "certified"))
-    if not capped.complete:
-        assert capped.uncovered and "interval cap" in capped.status
+    # one interval cannot cover a resonance of ζ = 1e-6: the cap must stop the covering, and say so
+    assert capped.verify() and not capped.complete and len(capped.intervals) <= 1
+    assert capped.upper == np.inf and capped.uncovered and "interval cap" in capped.status
 
 
 def test_a_tampered_certificate_fails_verification():

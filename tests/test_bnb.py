@@ -98,7 +98,8 @@ def test_mixed_bounds_are_ordered_and_certified(rng):
 def test_node_limit_returns_valid_bounds(rng):
     M = crandn(rng, 4, 4)
     r = mu_bnb(M, [[-1, 0]] * 4, rtol=1e-6, max_nodes=3)
-    assert r.status in (Status.NODE_LIMIT, Status.ROOT, Status.CONVERGED)
+    # the root's gap is far above 1e-6 (this draw: ~97 %), so the cap is what stops the search
+    assert r.status is Status.NODE_LIMIT and r.nodes <= 3 and r.gap > 1e-6
     assert r.verify().ok
     assert r.lower <= r.upper
 

@@ -196,6 +196,7 @@ def test_stored_mu_controllers_stabilise_the_shuttle(name):
     assert meta["iterations"] and "gamma" in meta and "versions" in meta
 
 
+@pytest.mark.slow
 def test_stored_k_mu_is_the_mixed_design_and_beats_k_mu_complex():
     """k_mu (mixed μ-synthesis from k_mu_complex) records a complete whole-axis certified RP below 1, where
     k_mu_complex's lower bound is above 1 (1.0183 at 0.0455 rad/s); spot-check the pointwise mixed bound
@@ -211,6 +212,11 @@ def test_stored_k_mu_is_the_mixed_design_and_beats_k_mu_complex():
     assert meta["certified_RP_lower"] <= meta["certified_RP_upper"]
     assert meta["order"] <= 30 and meta["command"].startswith("python -m shuttle.controllers --regenerate k_mu")
     cl = closed_loop(olic("original"), load_controller("k_mu"))
+    # the stored claim recomputed: the whole-axis certificate of the stored controller's RP, proved again here
+    from mubounds import mu_peak
+    cert = mu_peak(cl, RP_BLK, lower=False)
+    assert cert.complete and cert.verify() and cert.upper < 1.0
+    assert cert.upper == pytest.approx(meta["certified_RP_upper"], rel=0.01)
     om = np.sort(np.r_[1e-6, np.logspace(-4, 3, 15), meta["certified_RP_omega"]])
     mu = mu_upper(frequency_response(cl, om), RP_BLK).value
     assert np.max(mu) <= meta["certified_RP_upper"] * (1 + 1e-9)

@@ -6,7 +6,7 @@ import pytest
 from mubounds import as_structure, mu_upper
 from mubounds.duality import dual_value, supports
 
-from conftest import crandn
+from conftest import crandn, independent_gap
 
 
 def _random_psd(rng, m, rank):
@@ -36,7 +36,7 @@ def test_every_backend_reports_a_certified_gap_for_complex_scalars(rng, backend)
         ref = mu_upper(M, blk, backend="clarabel", rtol=1e-9)
         assert fast.verify()
         assert fast.gap is not None and -1e-10 <= fast.gap <= 1e-6
-        assert fast.check_gap() == pytest.approx(fast.gap, abs=1e-12)  # recomputed from W and M alone
+        assert independent_gap(fast.matrix, blk, fast.dual, fast.value) == pytest.approx(fast.gap, abs=1e-9)  # weak duality, recomputed here
         # the dual value lies below the reference optimum, the bound above it
         assert fast.value * (1 - fast.gap) <= ref.value * (1 + 1e-9)
         assert fast.value <= ref.value * (1 + 1e-6)
@@ -52,7 +52,7 @@ def test_mixed_gap_is_below_every_bound(rng):
         if r.gap is None:
             continue
         seen += 1
-        assert r.check_gap() == pytest.approx(r.gap, abs=1e-12)
+        assert independent_gap(r.matrix, blk, r.dual, r.value) == pytest.approx(r.gap, abs=1e-9)
         ref = mu_upper(M, blk, backend="clarabel", rtol=1e-9).value
         assert r.value * (1 - r.gap) <= ref * (1 + 1e-7)
         assert r.value <= ref * (1 + 1e-6) or r.gap > 1e-6

@@ -56,6 +56,21 @@ def test_compare_runs_and_writes_everything(study):
         assert (out / f"compare_time_{n}.png").is_file(), n
 
 
+def _check_np_peak(case, name, np_entry):
+    """σ̄ of the performance channel at the reported NP peak frequency, from the state-space closed loop in
+    numpy (not the study's code path), equals the reported peak, and the certified whole-axis bound is above."""
+    from shuttle import CL_PERF_IN, CL_PERF_OUT, closed_loop, load_controller, olic
+
+    cl = closed_loop(olic(case), load_controller(name))
+    A, B, C, D = (np.asarray(x) for x in (cl.A, cl.B, cl.C, cl.D))
+    B, C, D = B[:, CL_PERF_IN], C[CL_PERF_OUT], D[CL_PERF_OUT, CL_PERF_IN]
+    w = np_entry["omega"]
+    H = C @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, B) + D
+    sigma = float(np.linalg.svd(H, compute_uv=False)[0])
+    assert np_entry["upper"] == pytest.approx(sigma, rel=1e-9), (case, name)
+    assert np_entry["certified_upper"] >= sigma * (1 - 1e-9), (case, name)
+
+
 def test_summary_shape(study):
     out, _ = study
     text = (out / "summary.json").read_text()
@@ -84,7 +99,8 @@ def test_summary_shape(study):
                 # peak by far: k_h's complex RS 1.26 on the grid, 3.24 certified)
                 assert v["certified_complete"], (case, n, a)
                 assert v["certified_upper"] >= v["upper"] * (1 - 1e-6), (case, n, a, v)
-            assert per["np"]["lower"] == per["np"]["upper"]  # by construction: one σ̄ value stored twice
+            if n in common.available_controllers(common.CONTROLLERS):   # NP is σ̄ at its peak: recompute it here
+                _check_np_peak(case, n, per["np"])
     assert check_summary(s) == []
     for case in CASES:  # wcperf: the achieved gap per α, and the branch and bound of every α > 0
         for n, wc in s["cases"][case]["wcperf"].items():

@@ -86,7 +86,7 @@ def test_fit_shift_recovers_a_stable_response():
 
 def test_scaled_plant_realises_L_M_R_plus_S():
     import control
-    rng = np.random.default_rng(5)
+    np.random.seed(5)  # control.rss draws from numpy's global generator
     s = as_structure([[-1, 0], [1, 1]])
     P = control.rss(4, s.p + 1, s.m + 1)
     K = control.rss(2, 1, 1)
@@ -98,7 +98,6 @@ def test_scaled_plant_realises_L_M_R_plus_S():
     got = frequency_response(lower_lft(Ps, K), omega)
     want = mx._scaled_response(frequency_response(lower_lft(P, K), omega), s, omega, left, right, shifts)
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
-    assert rng is not None
 
 
 def test_dgk_iteration_runs_and_keeps_the_best_iterate():
@@ -141,6 +140,7 @@ def test_descent_gradients_match_finite_differences():
     from mubounds.synthesis import direct as dr
     s = as_structure([[-1, 0], [1, 1], [2, 2]])
     rng = np.random.default_rng(3)
+    np.random.seed(3)  # control.rss draws from numpy's global generator
     P = control.rss(4, s.p + 2, s.m + 1)
     ak, bk = -np.diag([1.0, 3.0]) + 0.3 * rng.standard_normal((2, 2)), rng.standard_normal((2, 2))
     ck, dk = rng.standard_normal((1, 2)), rng.standard_normal((1, 2))

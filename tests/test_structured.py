@@ -15,6 +15,8 @@ import pytest
 import mubounds.upper._structured as structured
 from mubounds import MuSolverWarning, as_structure, mu_upper
 
+from conftest import independent_gap
+
 KINDS = {
     "complex scalars": [[1, 1]] * 4,
     "real scalars": [[-1, 0]] * 3,
@@ -64,7 +66,7 @@ def test_results_carry_their_certificates(kind, rng):
         assert p.backend in ("structured", "clarabel") and p.verify()
         assert p.solver_status.startswith("structured: ")
         if p.gap is not None:
-            assert p.check_gap() == pytest.approx(p.gap, abs=1e-12)  # recomputed from W and M alone
+            assert independent_gap(p.matrix, blk, p.dual, p.value) == pytest.approx(p.gap, abs=1e-9)  # weak duality, recomputed here
             # within rtol, or the status says why not (a stall: an optimum approached only as G → ∞)
             assert p.gap <= 1e-6 or "general path" in p.solver_status or "no certificate" in p.solver_status
         assert p.value <= mu_upper(p.matrix, blk, method="osborne").value * (1 + 1e-9)

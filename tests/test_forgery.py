@@ -1,0 +1,100 @@
+"""Forged results are rejected: for every result type, its headline numbers edited, a foreign witness or
+certificate put in, a point or cell dropped — and ``verify()`` must say no. (Whole-axis certificates:
+tests/test_axis_forgery.py; sampled-data certificates: tests/test_sampled_robust.py.)"""
+
+import dataclasses
+
+import control
+import numpy as np
+import pytest
+
+from mubounds import mu_lower, mu_sweep, mu_upper
+from mubounds.bnb import mu_bnb
+
+from conftest import crandn
+
+MIXED = [[-1, 0], [-1, 0], [1, 1], [2, 2]]
+
+
+def _matrix(rng):
+    return crandn(rng, 5, 5)
+
+
+def test_upper_bound_forgeries(rng):
+    M, M2 = _matrix(rng), _matrix(rng)
+    up = mu_upper(M, MIXED)
+    assert up.verify()
+    lowered = dataclasses.replace(up, value=up.value * 0.99)
+    assert not lowered.verify()
+    other = mu_upper(M2, MIXED)
+    foreign = dataclasses.replace(up, scalings=other.scalings)   # another matrix's scalings at this value
+    assert not foreign.verify() or other.value <= up.value * (1 + 1e-9)
+    swapped = dataclasses.replace(up, matrix=2.0 * M)              # the certificate is of M, not 2M
+    assert not swapped.verify()
+    # a complex structure's certificate may not carry G (the theorem needs real blocks for it)
+    cpx = mu_upper(M, [[1, 1]] * 5)
+    g = np.zeros((5, 5), complex)
+    g[0, 0] = 1e3
+    assert not dataclasses.replace(cpx, scalings=dataclasses.replace(cpx.scalings, g=g)).verify()
+
+
+def test_lower_bound_forgeries(rng):
+    M, M2 = _matrix(rng), _matrix(rng)
+    lo = mu_lower(M, MIXED)
+    assert lo.value > 0 and lo.verify()
+    assert not dataclasses.replace(lo, value=lo.value * 1.01).verify()         # lower raised
+    lo2 = mu_lower(M2, MIXED)
+    assert not dataclasses.replace(lo, delta=lo2.delta, value=lo2.value).verify()   # a foreign witness
+    unstructured = lo.delta.copy()
+    unstructured[0, 1] = 1e-3 / lo.value                                      # off the block diagonal
+    assert not dataclasses.replace(lo, delta=unstructured).verify()
+    # a witness scaled by 1e8 with its value divided by 1e8 (|det(I − MΔ)| far from 0): the scale-free test
+    assert not dataclasses.replace(lo, delta=lo.delta * 1e-8, value=lo.value * 1e8).verify()
+
+
+def test_bound_stack_forgeries(rng):
+    Ms = np.stack([_matrix(rng) for _ in range(4)])
+    st = mu_upper(Ms, MIXED)
+    assert st.verify()
+    pts = list(st.points)
+    pts[2] = dataclasses.replace(pts[2], value=pts[2].value * 0.98)
+    assert not dataclasses.replace(st, points=tuple(pts)).verify()
+
+
+def _system(seed=3):
+    np.random.seed(seed)  # control.rss draws from numpy's global generator
+    return control.rss(5, 6, 6)
+
+
+def test_sweep_result_forgeries():
+    sys = _system()
+    blk = [[-1, 0], [1, 1], [2, 2], [2, 2]]
+    r = mu_sweep(sys, blk, np.logspace(-1, 1, 12), executor="serial")
+    assert r.verify() and r.verify(sys)
+    up = r.upper.copy()
+    up[4] *= 0.9
+    assert not dataclasses.replace(r, upper=up).verify()                       # a grid bound edited
+    lo = r.lower.copy()
+    lo[4] = lo[4] * 1.1 + 1e-3
+    assert not dataclasses.replace(r, lower=lo).verify()
+    assert not dataclasses.replace(r, peak=r.peak * 0.9).verify()              # the headline peak lowered
+    assert not dataclasses.replace(r, peak_lower=r.peak_lower * 1.1).verify()
+    assert not dataclasses.replace(r, upper_points=r.upper_points[:-1]).verify()   # a point dropped
+    # certificates of another system's M: each checks on its own, but not as this system's sweep
+    other = mu_sweep(_system(4), blk, np.logspace(-1, 1, 12), executor="serial")
+    assert other.verify() and not other.verify(sys)
+    shifted = dataclasses.replace(r, omega=r.omega * 1.5)                     # the grid relabelled
+    assert shifted.verify() and not shifted.verify(sys)
+
+
+def test_branch_and_bound_forgeries(rng):
+    M = crandn(rng, 4, 4)
+    blk = [[-1, 0]] * 3 + [[1, 1]]
+    r = mu_bnb(M, blk, rtol=0.02, max_nodes=300)
+    assert r.verify()
+    assert not dataclasses.replace(r, lower=r.lower * 1.05).verify()           # lower raised
+    assert not dataclasses.replace(r, upper=r.upper * 0.95).verify()           # upper lowered
+    if len(r.leaves) > 1:
+        assert not dataclasses.replace(r, leaves=r.leaves[1:]).verify()        # a cell dropped
+    other = mu_bnb(crandn(rng, 4, 4), blk, rtol=0.02, max_nodes=300)
+    assert not dataclasses.replace(r, witness=other.witness, lower=other.witness.value).verify()
