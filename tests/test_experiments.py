@@ -28,6 +28,7 @@ CASES = ("original", "no_delay", "slow_actuators")
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
+    """The study at a tiny size (~110 s on the 2-core machine): every test that uses it is marked slow."""
     out = tmp_path_factory.mktemp("study")
     rc = compare_main(["--out", str(out), "--points", "8", "--cases", ",".join(CASES), "--no-refine",
                        "--wcperf-points", "4", "--alphas", "0,0.5,1", "--t-final", "4", "--grid-steps", "1", "--quiet",
@@ -35,6 +36,7 @@ def study(tmp_path_factory):
     return out, rc
 
 
+@pytest.mark.slow
 def test_compare_runs_and_writes_everything(study):
     out, rc = study
     assert rc == 0
@@ -71,6 +73,7 @@ def _check_np_peak(case, name, np_entry):
     assert np_entry["certified_upper"] >= sigma * (1 - 1e-9), (case, name)
 
 
+@pytest.mark.slow
 def test_summary_shape(study):
     out, _ = study
     text = (out / "summary.json").read_text()
@@ -121,6 +124,7 @@ def test_summary_shape(study):
             assert o[common.RESYNTH][a][k] == pytest.approx(o["k_h"][a][k], rel=1e-4, abs=1e-12), (a, k)
 
 
+@pytest.mark.slow
 def test_provenance_and_reproducibility_recorded(study):
     """summary.json and the report say which environment made the numbers and which digits survive another."""
     out, _ = study
@@ -146,6 +150,7 @@ def test_provenance_and_reproducibility_recorded(study):
     assert prov["controllers"]["k_h"]["sha256"][:16] in md and prov["packages"]["slycot"] in md
 
 
+@pytest.mark.slow
 def test_report_structure(study):
     out, _ = study
     md = (out / "report.md").read_text()
@@ -168,6 +173,7 @@ def test_report_structure(study):
         assert line.replace(r"\$", "").count("$") % 2 == 0, line
 
 
+@pytest.mark.slow
 def test_csv_tables_beside_the_summary(study):
     """peaks.csv holds every (case, controller, test) of summary.json with the same bounds."""
     import csv
@@ -194,6 +200,7 @@ def test_jsonable_strict():
     assert common.finite(float("inf")) == common.LARGE and common.finite(float("nan"), 0.0) == 0.0
 
 
+@pytest.mark.slow
 def test_tasks_on_a_dask_cluster_match_the_serial_run():
     """The study's tasks run on any executor; on a Dask LocalCluster the numbers are the serial ones."""
     distributed = pytest.importorskip("distributed")

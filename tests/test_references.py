@@ -217,3 +217,20 @@ def test_lmi_bound_equals_ab13md(rng, blk):
         assert ours.verify()
         assert ours.value <= theirs * (1 + 1e-5)
         assert ours.value == pytest.approx(theirs, rel=1e-3)
+
+
+# --- repeated real blocks: the default path against the same LMI modelled in cvxpy ------------------------
+
+def test_repeated_real_blocks_against_cvxpy_at_tight_tolerance(rng):
+    """Repeated real blocks need full D_i and G_i: the package's Clarabel path and the same SDP modelled
+    independently in cvxpy (also solved by Clarabel) reach the same optimum; both certificates check, and
+    neither may be below the other by more than the certified gap allows."""
+    blk = [[-2, 0], [-2, 0], [1, 1]]
+    for _ in range(3):
+        M = crandn(rng, 5, 5)
+        a = mu_upper(M, blk, rtol=1e-8)
+        b = mu_upper(M, blk, backend="cvxpy", rtol=1e-8)
+        assert a.verify() and b.verify()
+        assert a.value == pytest.approx(b.value, rel=1e-5)
+        lo = mu_lower(M, blk)
+        assert lo.verify() and lo.value <= min(a.value, b.value) * (1 + REL)
