@@ -11,7 +11,7 @@ bound: ``I − M(jω*)Δ`` is singular and ``σ̄(Δ) = 1/μ_lower``.
 from __future__ import annotations
 
 import inspect
-import sys as _sys
+import logging
 import time
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
@@ -29,6 +29,8 @@ from .structure import BlockStructure, as_structure
 from .validation import as_matrix_stack, check_frequencies, check_options
 
 __all__ = ["SweepResult", "Progress", "mu_sweep"]
+
+log = logging.getLogger(__name__)
 
 # Relative slack when a headline number is compared with the certificate it came from (they are copies).
 _TIE = 1e-12
@@ -110,10 +112,14 @@ class SweepResult:
 
 
 class Progress:
-    """A one-line progress bar on stderr (no dependency); silent when disabled."""
+    """Progress of a sweep, reported to ``report(label, done, total)`` — a callable given as ``progress=`` —
+    or, with ``progress=True``, as log lines of this module at INFO (every tenth of the way); silent when
+    disabled. The engine never writes to the terminal itself."""
 
-    def __init__(self, total: int, label: str, enabled: bool):
-        self.total, self.label, self.enabled, self.done = total, label, enabled, 0
+    def __init__(self, total: int, label: str, enabled):
+        self.total, self.label, self.done = total, label, 0
+        self.report = enabled if callable(enabled) else (self._log if enabled else None)
+        self._logged = -1
         self.t0 = time.perf_counter()
         self._draw()
 
@@ -121,17 +127,15 @@ class Progress:
         self.done += k
         self._draw()
 
+    def _log(self, label: str, done: int, total: int) -> None:
+        tenth = int(10 * done / max(total, 1))
+        if tenth > self._logged:
+            self._logged = tenth
+            log.info("%s: %d/%d (%.1f s)", label, done, total, time.perf_counter() - self.t0)
+
     def _draw(self) -> None:
-        if not self.enabled:
-            return
-        width = 28
-        frac = self.done / max(self.total, 1)
-        bar = "#" * int(round(width * frac))
-        _sys.stderr.write(f"\r  {self.label:<28} [{bar:<{width}}] {self.done}/{self.total} "
-                          f"{time.perf_counter() - self.t0:5.1f}s")
-        if self.done >= self.total:
-            _sys.stderr.write("\n")
-        _sys.stderr.flush()
+        if self.report is not None:
+            self.report(self.label, min(self.done, self.total), self.total)
 
 
 def _keywords(f) -> set[str]:
@@ -148,7 +152,7 @@ def _evaluate_chunk(M: np.ndarray, blk: BlockStructure, upper_opts: dict, lower_
 
 
 def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool = True,
-             method: str = "lmi", executor: Executor | str | None = "auto", progress: bool = False,
+             method: str = "lmi", executor: Executor | str | None = "auto", progress=False,
              label: str = "mu sweep", check_stability: bool = True, refine_evals: int = 16, seed: int = 0,
              grid_steps: int | None = 2, polish: int = 3,
              upper_options: dict | None = None, lower_options: dict | None = None,
@@ -170,8 +174,9 @@ def mu_sweep(sys_or_data, blk, omega=None, *, lower: bool = True, refine: bool =
     certificate (:func:`mubounds.mu_peak`) as ``result.certificate``: a bound valid for every ω ≥ 0 (every
     ω ∈ [0, π/T] of a discrete system).
     ``lower``: compute lower bounds (``lower_options`` are :func:`mu_lower`'s keywords, ``seed`` its random
-    stream); ``method``: the upper-bound method of :func:`mu_upper`; ``progress``/``label``: a progress bar on
-    stderr; ``check_stability``: refuse an unstable nominal loop; ``refine_evals``: evaluations of the peak
+    stream); ``method``: the upper-bound method of :func:`mu_upper`; ``progress``: ``True`` (log lines at
+    INFO) or a callable ``f(label, done, total)`` (see :class:`Progress`), ``label`` its name;
+    ``check_stability``: refuse an unstable nominal loop; ``refine_evals``: evaluations of the peak
     refinement.
     """
     s = as_structure(blk)

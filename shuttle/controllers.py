@@ -23,6 +23,7 @@ made, γ, case, date, library versions, channel names). Regenerate with::
 from __future__ import annotations
 
 import argparse
+import logging
 import datetime as _dt
 import json
 import platform
@@ -213,6 +214,8 @@ def main(argv=None) -> int:
     parser.add_argument("--case", default="original", help="actuator case to design on (default: original)")
     parser.add_argument("--list", action="store_true", help="list stored controllers with their gamma")
     args = parser.parse_args(argv)
+    if args.regenerate:   # the designs report their stages through logging
+        logging.basicConfig(level=logging.INFO, format="%(relativeCreated)8.0f %(message)s")
     if not args.regenerate and not args.list:
         parser.print_help()
         return 0

@@ -36,6 +36,7 @@ Regenerate the stored controllers with::
 
 from __future__ import annotations
 
+import logging
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -52,6 +53,8 @@ from .actuators import ActuatorCase, get_case
 from .simulation import sampled_loop_constraints, sampled_loop_radius
 from .interconnection import (CL_PERF_IN, CL_PERF_OUT, CL_PERT, CONTROLS, MEASUREMENTS, NCON, NMEAS,
                               closed_loop, olic)
+
+log = logging.getLogger(__name__)
 
 __all__ = ["DK_BLK", "RP_BLK", "RS_REAL_BLK", "RS_COMPLEX_BLK", "RP_COMPLEX_BLK", "DSTEP_OMEGA",
            "ANALYSIS_OMEGA", "REDUCE_ORDERS", "K_X_ALPHA", "DK_ITERATIONS", "FIT_ORDERS", "K_MU_ORDER_TOL",
@@ -241,8 +244,8 @@ def analyse(K: control.StateSpace, case: "str | ActuatorCase" = "original", omeg
         out[name] = rec
         out[f"{name}_curve"] = curve.tolist()
         if verbose:
-            print(f"  {name:10s} peak {pk:.4f} at {wk:.3g} rad/s"
-                  + (f", lower {rec['lower']:.4f}" if lower else "") + f" ({rec['seconds']:.0f} s)", flush=True)
+            log.info("  %-10s peak %.4f at %.3g rad/s%s (%.0f s)", name, pk, wk,
+                     f", lower {rec['lower']:.4f}" if lower else "", rec["seconds"])
     out["NP_curve"] = np_curve.tolist()
     return out
 
@@ -308,8 +311,6 @@ def design_k_mu_mixed(case: "str | ActuatorCase" = "original", *, start: control
     keywords with ``"method"``: ``"minimax"`` → :func:`mubounds.synthesis.minimax.mixed_mu_minimax`,
     ``"descent"`` → :func:`mubounds.synthesis.mixed_mu_descent`); returns ``(K, meta)`` with the whole-axis
     certificate of the result (:func:`mubounds.mu_peak`) in ``meta``. Takes minutes (docs/decisions/0009)."""
-    import logging
-
     from mubounds import mu_peak
     from mubounds import synthesis
 
@@ -320,7 +321,6 @@ def design_k_mu_mixed(case: "str | ActuatorCase" = "original", *, start: control
     start_name = "k_mu_complex" if start is None else (start.name or "given")
     P = olic(case)
     if verbose:
-        logging.basicConfig(level=logging.INFO, format="%(relativeCreated)8.0f %(message)s")
         for mod in ("direct", "minimax"):
             logging.getLogger(f"mubounds.synthesis.{mod}").setLevel(logging.INFO)
     t0 = time.perf_counter()
@@ -341,8 +341,8 @@ def design_k_mu_mixed(case: "str | ActuatorCase" = "original", *, start: control
                               "grid_peak": res.peak, "accepted_steps": sum(r.accepted for r in res.records),
                               "seconds": res.seconds, "table": res.table()})
         if verbose:
-            print(f"stage {k} ({method}): grid peak {res.initial_peak:.5f} -> {res.peak:.5f} ({res.seconds:.0f} s)",
-                  flush=True)
+            log.info("stage %d (%s): grid peak %.5f -> %.5f (%.0f s)", k, method, res.initial_peak, res.peak,
+                     res.seconds)
     seconds = time.perf_counter() - t0
     K = control.ss(K.A, K.B, K.C, K.D, inputs=list(MEASUREMENTS), outputs=list(CONTROLS),
                    states=[f"k{i}" for i in range(K.nstates)], name="k_mu")

@@ -85,3 +85,21 @@ def test_peak_at_the_grid_edge_is_flagged_and_data_input_checked():
         mu_sweep(np.zeros((3, 1, 1)), [[1, 1]], [1.0, 2.0], executor="serial")
     with pytest.raises(MuInputError, match="omega is required"):
         mu_sweep(np.zeros((3, 1, 1)), [[1, 1]], None, executor="serial")
+
+
+def test_progress_is_a_callback_or_log_lines_never_terminal_output(capsys, caplog):
+    import logging
+
+    import control
+
+    np.random.seed(2)  # control.rss draws from numpy's global generator
+    sys = control.rss(3, 2, 2)
+    seen = []
+    mu_sweep(sys, [[1, 1]] * 2, np.logspace(-1, 1, 10), executor="serial", lower=False,
+             progress=lambda label, done, total: seen.append((label, done, total)))
+    assert seen and seen[-1][1] == seen[-1][2] and all(b[1] >= a[1] for a, b in zip(seen, seen[1:]))
+    with caplog.at_level(logging.INFO, logger="mubounds.sweep"):
+        mu_sweep(sys, [[1, 1]] * 2, np.logspace(-1, 1, 10), executor="serial", lower=False, progress=True)
+    out = capsys.readouterr()
+    assert out.err == "" and out.out == ""
+    assert any("mu sweep" in r.getMessage() for r in caplog.records)

@@ -5,8 +5,8 @@ closed-loop μ evaluation every synthesis step uses (``_evaluate``).
 
 from __future__ import annotations
 
+import logging
 import math
-import sys
 import warnings
 from dataclasses import dataclass, field
 
@@ -22,9 +22,12 @@ from .hinf import frequency_response, lower_lft
 __all__ = ["ReductionStep", "balanced_truncation", "reduce_controller"]
 
 
+log = logging.getLogger(__name__)
+
+
 def _say(verbose, msg):
-    if verbose:
-        print(msg, flush=True, file=sys.stdout)
+    """Progress of a synthesis step: INFO when ``verbose``, DEBUG otherwise (the engine logs, never prints)."""
+    log.log(logging.INFO if verbose else logging.DEBUG, msg)
 
 
 def _evaluate(plant, K, s, omega, mu_method, mu_options):
