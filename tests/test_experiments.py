@@ -15,6 +15,7 @@ import platform
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import shuttle.controllers
