@@ -3,7 +3,8 @@ bilinear map that brings a discrete-time system onto the continuous-time machine
 
 μ of a closed loop ``M(jω)`` says something about robust stability only when the nominal loop is stable:
 ``det(I − M(s)Δ)`` can then leave the open left half-plane only by crossing the imaginary axis, where the
-μ test looks. :func:`check_stable` refuses anything else.
+μ test looks. :func:`check_stable` refuses anything else; its test (:func:`pole_verdicts`) is relative to each
+pole's modulus and to the rounding of the eigenvalues, so the verdict does not depend on the time unit.
 
 *Discrete time* (``sys.dt = T > 0``, a numeric period): the boundary is the unit circle, ``M(e^{jωT})``
 for ``ω ∈ [0, π/T]`` (rad/s, physical frequency; π/T the Nyquist frequency), and stability is
@@ -25,15 +26,24 @@ closing any static loop (the closed loop's map is the mapped system's closed loo
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg as sla
 
 from .errors import MuInputError, MuTypeError, UnstableSystemError
 from .validation import check_frequencies
 
 __all__ = ["system_data", "sampling_period", "state_space_data", "frequency_response", "response_of", "poles",
-           "check_stable", "bilinear_data", "bilinear_to_continuous", "omega_to_nu", "nu_to_omega"]
+           "check_stable", "pole_rounding", "pole_verdicts", "boundary_poles", "bilinear_data",
+           "bilinear_to_continuous", "omega_to_nu", "nu_to_omega"]
 
 # cond(A + I) above which the bilinear map is refused: the mapped data would carry no correct digits.
 BILINEAR_COND_MAX = 1e12
+# Damping ratio ζ = −Re p/|p| at or below which a pole counts as on the imaginary axis (and, discrete, the distance
+# 1 − |z|): near a pole of damping ζ the response carries rounding ~eps/ζ, at 1e-9 already ~2e-7, the size of
+# the certificates' pointwise re-check tolerance (1e-7), so a bound there would rest on no correct digits.
+STABILITY_MARGIN = 1e-9
+# Backward error of the eigensolver in ulps of ‖A_bal‖₁ per state (p(n) = 10n): within it of the boundary a
+# pole cannot be told from one on it.
+POLE_ROUNDING = 10.0
 
 
 def _as_statespace(sys):
@@ -175,30 +185,73 @@ def poles(sys) -> np.ndarray:
     return np.linalg.eigvals(A) if A.size else np.zeros(0, complex)
 
 
-def check_stable(sys, name: str = "system", margin: float = 1e-9) -> np.ndarray:
-    """Raise :class:`UnstableSystemError` unless every pole of ``sys`` has ``Re p < −margin·max(1, |p|)``
-    (continuous time) or ``|p| < 1 − margin`` (discrete time); ``name`` names the system in the message;
-    return the poles."""
-    A, _, _, _, T = system_data(sys)
+def pole_rounding(A: np.ndarray) -> float:
+    r"""``POLE_ROUNDING · n · eps · ‖A_bal‖₁``: the eigensolver's absolute error on a well-conditioned pole
+    (``A_bal`` the balanced ``A`` that LAPACK's ``geev`` works on). Like the poles it scales with ``A``, so a
+    test built from it is unchanged by a time scaling ``s → s/c`` (``A → cA``)."""
+    n = A.shape[0]
+    if not n:
+        return 0.0
+    bal = sla.matrix_balance(A, permute=False, separate=False)[0]
+    return POLE_ROUNDING * n * np.finfo(float).eps * float(np.linalg.norm(bal, 1))
+
+
+def pole_verdicts(A: np.ndarray, dt: float = 0.0, margin: float = STABILITY_MARGIN):
+    r"""``(p, verdict, tol)`` for the eigenvalues ``p`` of ``A``: ``verdict`` −1 stable, 0 on the stability
+    boundary to within ``tol``, +1 unstable, with ``r`` = :func:`pole_rounding` (``A``):
+
+    * continuous time, ``tol = margin·|p| + r``: stable iff ``Re p < −tol`` — a damping ratio
+      ``ζ = −Re p/|p| > margin`` (scale-free: relative to the pole's own modulus) beyond the pole's rounding
+      ``r`` (a pole within ``r`` of the axis, ``p ≈ 0`` in particular, cannot be told from one on it); both
+      terms scale with ``A``, so ``s → s/c`` leaves every verdict unchanged;
+    * discrete time, ``tol = margin + r``: stable iff ``|p| < 1 − tol``. ``z`` is dimensionless and the
+      boundary ``|z| = 1`` has unit scale, so the test does not depend on the period ``T`` (a time scaling of a
+      discrete system only changes T) nor on where on the circle the pole sits.
+    """
     p = np.linalg.eigvals(A) if A.size else np.zeros(0, complex)
-    if not p.size:
+    r = pole_rounding(A) if A.size else 0.0
+    if dt:
+        tol = np.full(p.shape, margin + r)
+        dist = 1.0 - np.abs(p)  # > 0 inside the unit circle
+    else:
+        tol = margin * np.abs(p) + r
+        dist = -p.real  # > 0 in the open left half-plane
+    verdict = np.where(dist > tol, -1, np.where(dist < -tol, 1, 0))
+    return p, verdict, tol
+
+
+def boundary_poles(A: np.ndarray, dt: float, omega_range, margin: float = STABILITY_MARGIN) -> np.ndarray:
+    r"""The poles of ``A`` on the stability boundary (:func:`pole_verdicts`, verdict 0) at a frequency of
+    ``omega_range`` to within their tolerance ``tol``: ``dist(p, j[ω_lo, ω_hi]) ≤ tol`` in continuous time,
+    ``|ω_p − [ω_lo, ω_hi]| ≤ tol/T`` with ``ω_p = |arg p|/T`` in discrete time. ``M(jω)`` (``M(e^{jωT})``)
+    is unbounded at such a pole, so no finite bound holds on the range."""
+    p, verdict, tol = pole_verdicts(A, dt, margin)
+    lo, hi = (float(x) for x in omega_range)
+    w = np.abs(np.angle(p)) / dt if dt else np.abs(p.imag)
+    gap = np.maximum(0.0, np.maximum(lo - w, w - hi))  # distance of the pole's frequency from the range
+    hit = (verdict == 0) & (gap <= (tol / dt if dt else tol))
+    return p[hit]
+
+
+def check_stable(sys, name: str = "system", margin: float = STABILITY_MARGIN) -> np.ndarray:
+    """Raise :class:`UnstableSystemError` unless every pole of ``sys`` is stable by :func:`pole_verdicts`
+    (continuous time: ``Re p < −(margin·|p| + r)``, a damping ratio above ``margin`` beyond the rounding
+    ``r`` of the poles, unchanged by time scaling; discrete time: ``|p| < 1 − margin − r``); ``name`` names the
+    system in the message, which names the worst pole; return the poles."""
+    A, _, _, _, T = system_data(sys)
+    p, verdict, _ = pole_verdicts(A, T, margin)
+    bad = verdict >= 0
+    if not np.any(bad):
         return p
     if T:
-        # discrete poles are dimensionless and the boundary |z| = 1 has unit scale: the absolute margin is
-        # already scale-free (it is the continuous margin·max(1, |p|) at |p| ≈ 1), whatever T
-        bad = np.abs(p) >= 1.0 - margin
-        if np.any(bad):
-            worst = p[bad][np.argmax(np.abs(p[bad]))]
-            where = "on the unit circle" if abs(abs(worst) - 1.0) <= margin else "outside the unit circle"
-            raise UnstableSystemError(
-                f"the nominal discrete-time {name} is not stable (pole {worst:.4g} {where}, |p| = "
-                f"{abs(worst):.10g}); μ is meaningless for robust stability unless the nominal loop is stable")
-        return p
-    bad = p.real >= -margin * np.maximum(1.0, np.abs(p))
-    if np.any(bad):
-        worst = p[bad][np.argmax(p[bad].real)]
-        where = "on the imaginary axis" if abs(worst.real) <= margin * max(1.0, abs(worst)) else "unstable"
+        k = np.flatnonzero(bad)[np.argmax(np.abs(p[bad]))]
+        where = "on the unit circle" if verdict[k] == 0 else "outside the unit circle"
         raise UnstableSystemError(
-            f"the nominal {name} is {where} (pole at {worst:.4g}); μ is meaningless for robust stability "
-            f"unless the nominal loop is stable")
-    return p
+            f"the nominal discrete-time {name} is not stable (pole {p[k]:.4g} {where}, |p| = "
+            f"{abs(p[k]):.10g}); μ is meaningless for robust stability unless the nominal loop is stable")
+    zeta = 0.0 - p.real / np.maximum(np.abs(p), np.finfo(float).tiny)  # p = 0 gets ζ = 0 (not −0)
+    k = np.flatnonzero(bad)[np.argmin(zeta[bad])]
+    where = "on the imaginary axis" if verdict[k] == 0 else "unstable"
+    raise UnstableSystemError(
+        f"the nominal {name} is {where} (pole at {p[k]:.4g}, damping ratio {zeta[k]:.3g}); μ is meaningless for "
+        f"robust stability unless the nominal loop is stable")

@@ -6,13 +6,18 @@ from dataclasses import dataclass, field
 from typing import Generic, Sequence, TypeVar
 
 import numpy as np
+import scipy.linalg as sla
 
+from .balancing import block_norm_matrix, osborne_d_rebalanced
 from .certificate import CertificateCheck, Scalings, check_upper_certificate
 from .duality import G_RESIDUAL_MAX, dual_value
 from .structure import BlockStructure
 
 __all__ = ["GAP_ROUNDING", "certified_gap", "UpperBound", "LowerCheck", "LowerBound", "check_lower_witness",
+           "check_lower_bound", "WitnessCheck", "balance", "balanced", "witness_eigen", "check_singular_witness",
            "T", "BoundStack", "stack"]
+
+_EPS = np.finfo(float).eps
 
 
 # β_dual above the bound by more than this (relative) contradicts weak duality: rounding of the eigenvalue
@@ -97,7 +102,8 @@ class LowerBound:
     ``σ̄(Δ_i) ≤ 1/value`` (= for the blocks that matter), and ``I − M Δ`` singular.
 
     ``value == 0`` means no destabilising Δ was found (``delta`` is then zero). ``singularity`` is
-    ``σ_min(I − MΔ)`` as checked when the result was made.
+    ``σ_min(I − MΔ)`` as checked when the result was made. :meth:`verify` re-runs both tests of
+    :func:`check_lower_bound`.
     """
 
     value: float
@@ -110,8 +116,25 @@ class LowerBound:
     note: str = ""
 
     def verify(self, tol: float = 1e-6) -> LowerCheck:
-        """Re-check: Δ structured, ``max_i σ̄(Δ_i) ≤ 1/value`` and ``σ_min(I − MΔ) ≤ tol`` (relative)."""
-        return check_lower_witness(self.matrix, self.structure, self.delta, self.value, tol)
+        """Re-check (:func:`check_lower_bound`): Δ structured, ``max_i σ̄(Δ_i) ≤ 1/value``, ``σ_min(I − MΔ) ≤
+        tol`` (relative) and ``MΔ`` has a well-conditioned eigenvalue 1 on the balanced problem."""
+        return check_lower_bound(self.matrix, self.structure, self.delta, self.value, tol)
+
+
+def check_lower_bound(M: np.ndarray, s: BlockStructure, delta: np.ndarray, value: float,
+                      tol: float = 1e-6, scale=None) -> LowerCheck:
+    r"""The check every lower bound of the package passes: the residual test of :func:`check_lower_witness`
+    (``σ_min(I − ΔM) ≤ tol·(1 + ‖M‖‖Δ‖)``, scale-free under ``M → cM, Δ → Δ/c``) *and* the eigenvalue test of
+    :func:`check_singular_witness` (``MΔ`` has an eigenvalue within ``tol`` of 1 whose rounding error bound is
+    below ``tol``, on ``M`` balanced by the structure's own D-scalings). The first alone is vacuous once
+    ``‖M‖‖Δ‖ ≳ 1/tol`` (a tiny ``value`` with a huge Δ: any ``σ_min ≲ 1`` passes); the second catches that."""
+    chk = check_lower_witness(M, s, delta, value, tol)
+    if not chk or value == 0.0:
+        return chk
+    sing = check_singular_witness(M, s, delta, value, tol, scale)
+    if sing:
+        return chk
+    return LowerCheck(False, chk.structured, chk.block_norm_error, chk.singularity, sing.reason)
 
 
 def check_lower_witness(M: np.ndarray, s: BlockStructure, delta: np.ndarray, value: float,
@@ -133,6 +156,78 @@ def check_lower_witness(M: np.ndarray, s: BlockStructure, delta: np.ndarray, val
         else f"max block norm·value − 1 = {err:.3g}" if err > tol
         else f"σ_min(I − MΔ) = {sing:.3g} is not zero")
     return LowerCheck(ok, structured, err, sing, reason)
+
+
+@dataclass(frozen=True)
+class WitnessCheck:
+    ok: bool
+    distance: float = np.nan      # |λ − 1| for the eigenvalue λ of MΔ nearest 1
+    error: float = np.nan         # its first-order rounding error bound
+    reason: str = ""
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+
+def balance(M: np.ndarray, s: BlockStructure) -> tuple[np.ndarray, np.ndarray]:
+    """``(d_z, d_w)``: the diagonals of ``D_z`` (p,) and ``D_w`` (m,) balancing ``M`` (one ``d_i`` per block,
+    which commutes with every structured Δ)."""
+    N = block_norm_matrix(np.asarray(M), s)
+    with np.errstate(all="ignore"):
+        d, _ = osborne_d_rebalanced(N)
+    d = np.asarray(d, float)
+    if not np.all(np.isfinite(d)) or np.any(d <= 0):
+        d = np.ones(len(s))
+    return d[s.z_block], d[s.w_block]
+
+
+def balanced(M: np.ndarray, scale) -> np.ndarray:
+    """``D_z M D_w^{-1}``."""
+    dz, dw = scale
+    return dz[:, None] * np.asarray(M) / dw[None, :]
+
+
+def witness_eigen(A: np.ndarray):
+    """Eigenvalues of ``A`` with their first-order rounding error bounds ``p·ε·‖A‖_F·κ(λ)``."""
+    try:
+        w, vl, vr = sla.eig(A, left=True, right=True)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    if not np.all(np.isfinite(w)):
+        return None
+    nrm = float(np.linalg.norm(A))
+    with np.errstate(all="ignore"):
+        yx = np.abs(np.sum(vl.conj() * vr, axis=0))
+        kappa = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / yx
+    kappa = np.where(np.isfinite(kappa), kappa, np.inf)
+    return w, A.shape[0] * _EPS * nrm * kappa
+
+
+def check_singular_witness(M: np.ndarray, s: BlockStructure, delta: np.ndarray, value: float,
+                           tol: float = 1e-6, scale=None) -> WitnessCheck:
+    """``value`` is a valid lower bound of ``μ_Δ(M)`` from ``delta``: structured, ``max_i σ̄(Δ_i)·value ≤ 1 + tol``
+    and ``I − MΔ`` singular in the scale-free sense of the module docstring. ``value = 0`` always checks."""
+    if value == 0.0:
+        return WitnessCheck(True, reason="")
+    if not np.isfinite(value) or value < 0:
+        return WitnessCheck(False, reason=f"invalid value {value!r}")
+    delta = np.asarray(delta)
+    if not np.all(np.isfinite(delta)) or not s.contains(delta, tol=1e-8):
+        return WitnessCheck(False, reason="Δ does not have the block structure")
+    err = float(np.max(s.block_norms(delta)) * value - 1.0)
+    if err > tol:
+        return WitnessCheck(False, reason=f"max block norm·value − 1 = {err:.3g}")
+    scale = balance(M, s) if scale is None else scale
+    eig = witness_eigen(balanced(M, scale) @ delta)
+    if eig is None:
+        return WitnessCheck(False, reason="the eigenvalues of MΔ could not be computed")
+    w, bound = eig
+    j = int(np.argmin(np.abs(w - 1.0)))
+    dist, e = float(abs(w[j] - 1.0)), float(bound[j])
+    ok = dist <= tol and e <= tol
+    reason = "" if ok else (f"MΔ has no eigenvalue at 1 (nearest {complex(w[j]):.6g}): I − MΔ is not singular"
+                            if dist > tol else f"the eigenvalue 1 of MΔ is ill-conditioned (error bound {e:.3g})")
+    return WitnessCheck(ok, dist, e, reason)
 
 
 T = TypeVar("T", UpperBound, LowerBound)

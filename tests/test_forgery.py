@@ -98,3 +98,44 @@ def test_branch_and_bound_forgeries(rng):
         assert not dataclasses.replace(r, leaves=r.leaves[1:]).verify()        # a cell dropped
     other = mu_bnb(crandn(rng, 4, 4), blk, rtol=0.02, max_nodes=300)
     assert not dataclasses.replace(r, witness=other.witness, lower=other.witness.value).verify()
+
+
+def test_peak_branch_and_bound_forgeries():
+    from mubounds.bnb import bnb_at_peak
+
+    np.random.seed(7)  # control.rss draws from numpy's global generator
+    sys = control.rss(5, 4, 4)
+    blk = [[-1, 0]] * 4          # real scalars: the sweep's bounds leave a gap for branch and bound to close
+    sw = mu_sweep(sys, blk, np.logspace(-1, 1, 10), executor="serial")
+    pk = bnb_at_peak(sys, blk, sw, rtol=0.01, max_nodes=200, max_points=2)
+    assert pk.points and pk.verify() and pk.verify(sw)
+    assert not dataclasses.replace(pk, upper=pk.upper * 0.9).verify(sw)          # below a grid bound
+    assert not dataclasses.replace(pk, lower=pk.upper * 1.01).verify()           # lower above upper
+    assert not dataclasses.replace(pk, lower=pk.lower * 1.05, gap=pk.upper / (pk.lower * 1.05) - 1).verify(sw)
+    assert not dataclasses.replace(pk, gap=pk.gap / 2).verify()
+    w0, r0 = next(iter(pk.points.items()))
+    forged = dataclasses.replace(r0, lower=r0.lower * 1.05)
+    assert not dataclasses.replace(pk, points={**pk.points, w0: forged}).verify()
+
+
+def test_worst_case_performance_forgeries():
+    from mubounds.wcperf import worst_case_performance
+
+    np.random.seed(11)
+    sys = control.rss(4, 3, 3)
+    sys = control.ss(sys.A, sys.B, 0.3 * sys.C, 0.3 * sys.D)
+    wc = worst_case_performance(sys, 2, np.r_[0.0, np.logspace(-1, 1, 12)], [0.0, 0.2, 0.4], tighten=[0.4])
+    assert np.all(np.isfinite(wc.upper)) and wc.verify()
+    up = wc.upper.copy()
+    up[1] *= 0.9
+    assert not dataclasses.replace(wc, upper=up).verify()                       # a headline upper lowered
+    up = wc.upper.copy()
+    up[2] *= 0.9
+    assert not dataclasses.replace(wc, upper=up).verify()                       # the branched α's too
+    lo = wc.lower.copy()
+    lo[1] *= 1.1
+    assert not dataclasses.replace(wc, lower=lo).verify()                       # a lower raised
+    d = wc.deltas.copy()
+    d[1] *= 3.0                                                                 # δ outside its box
+    assert not dataclasses.replace(wc, deltas=d).verify()
+    assert not dataclasses.replace(wc, grid_certificates={}).verify()           # certificates dropped

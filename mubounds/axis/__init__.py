@@ -13,6 +13,12 @@ largest level, and re-checks the lower bound's witness on ``M`` recomputed from 
 incomplete covering (interval cap, time limit) reports ``upper = inf``: its level holds on the covered
 intervals only (``covered_upper``).
 
+The argument needs ``M`` continuous on the range: a pole on the imaginary axis (unit circle) there, or within
+its rounding of it (:func:`mubounds.frequency.boundary_poles`), makes ``|M|`` unbounded, so :func:`mu_peak`
+refuses it whatever ``check_stability`` says and :meth:`PeakCertificate.verify` rejects a certificate of it.
+Gains far from one (``|M| ~ 10^{±160}``) are covered on ``M/2^e`` realised exactly (:mod:`._scale`), the
+levels and scalings mapped back: ``mu_peak(α·sys)`` is ``|α|·mu_peak(sys)`` across the double range.
+
 A discrete-time system (period ``T``) is certified on the unit circle, ``M(e^{jωT})`` for ``ω ∈ [0, π/T]``:
 the covering runs on its bilinear map ``M_c(jν) = M(e^{jωT})``, ``ν = tan(ωT/2)``
 (:func:`mubounds.frequency.bilinear_data`), a monotone bijection of ``[0, π/T]`` onto ``[0, ∞]``, so an
@@ -21,13 +27,16 @@ interval of ν certified for ``M_c`` is one of ω for ``M``; the result is repor
 
 from __future__ import annotations
 
+import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..errors import MuInputError
-from ..frequency import bilinear_data, check_stable, nu_to_omega, omega_to_nu, response_of, system_data
+from ..errors import UnstableSystemError
+from ..frequency import (bilinear_data, boundary_poles, check_stable, nu_to_omega, omega_to_nu, response_of,
+                         system_data)
 from ..lower import mu_lower
 from ..peak_search import bounded_max
 from ..upper import mu_upper
@@ -35,9 +44,12 @@ from ..results import LowerBound
 from ..structure import BlockStructure, as_structure
 from ..validation import check_frequencies, check_positive_float, check_positive_int
 from ..certificate import lmi_max_eig, scalings_commute
-from ._cover import CHECK_POINTS, Interval, _sample, cover, holds, interval_holds, response
+from ._cover import CHECK_POINTS, Interval, _sample, cover, holds, interval_holds, response, timed
 from ._kyp import crossings, whitened_q
 from ._lipschitz import lipschitz_check
+from ._scale import exponents, scaled_data, times_pow2, to_given, to_scaled
+
+log = logging.getLogger(__name__)
 
 __all__ = ["mu_peak", "PeakCertificate", "Interval"]
 
@@ -47,6 +59,8 @@ GRID_PER_DECADE = 6
 LOWER_CENTRES = 6
 # Local maxima of the grid refined before covering, and the evaluations each.
 REFINED_PEAKS, REFINE_EVALS = 3, 12
+# Seconds per centre of the lower-bound search (mu_lower's own default), cut to what time_limit leaves.
+LOWER_TIME = 2.0
 # Largest relative disagreement ‖M_c(jν) − M(e^{jωT})‖ / max(1, ‖M‖) of the bilinear map at the grid: an error
 # δ in M moves Φ by ~2δβ², which must stay below the pointwise re-check's tolerance (CHECK_TOL = 1e-7).
 BILINEAR_AGREEMENT = 1e-8
@@ -129,6 +143,18 @@ class PeakCertificate:
         except (np.linalg.LinAlgError, ValueError, TypeError, IndexError, MuInputError) as e:
             return f"malformed certificate: {e}"
 
+    def _scaled(self):
+        """``(A, B̂, Ĉ, D̂, discrete, e)``: the stored system realising ``M̂ = M/2^e`` exactly (:mod:`._scale`, the
+        exponents recomputed from the stored data, as the covering chose them), and the discrete one
+        (``()`` in continuous time) with the same exponents."""
+        A, B, C, D = (np.asarray(x) for x in self._system)
+        k, e = exponents(B, C, D)
+        disc = ()
+        if self.dt:
+            Ad, Bd, Cd, Dd = (np.asarray(x, float) for x in self._discrete)
+            disc = (Ad, *scaled_data(Bd, Cd, Dd, k, e))
+        return (A, *scaled_data(B, C, D, k, e), disc, e)
+
     def _failure(self, points: int, sys, blk) -> str:
         s = self.structure
         if not isinstance(s, BlockStructure):
@@ -150,8 +176,8 @@ class PeakCertificate:
                 return "a discrete certificate without its discrete system"
             mapped = bilinear_data(*(np.asarray(x, float) for x in self._discrete))
             for x, y in zip(mapped, (A, B, C, D)):
-                if x.shape != y.shape or not np.allclose(x, y, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(x).max(
-                        initial=0.0))):
+                # relative to the matrix's own size (an absolute floor would pass any map of tiny data)
+                if x.shape != y.shape or not np.allclose(x, y, rtol=1e-12, atol=1e-12 * np.abs(x).max(initial=0.0)):
                     return "the mapped system is not the bilinear map of the discrete one"
         elif self._discrete:
             return "a continuous certificate with a discrete system"
@@ -162,10 +188,13 @@ class PeakCertificate:
                                for x, y in zip(mine, (Au, Bu, Cu, Du))):
                 return "the stored system is not the one given"
 
-        # the range and the intervals' table
+        # the range, its poles and the intervals' table
         w_lo, w_hi = (float(x) for x in self.omega_range)
         if not (0.0 <= w_lo < w_hi) or (dt and w_hi > np.pi / dt * (1 + 1e-12)):
             return f"invalid omega_range {self.omega_range!r}"
+        why = _boundary_pole_failure(np.asarray(self._discrete[0], float) if dt else A, dt, (w_lo, w_hi))
+        if why:
+            return why
         iv = np.asarray(self.intervals, float)
         if iv.ndim != 2 or iv.shape[1] != 3 or len(iv) != len(self.scalings) or len(iv) != len(self.centres):
             return "intervals, scalings and centres do not match"
@@ -200,16 +229,19 @@ class PeakCertificate:
             if not self.uncovered:
                 return "incomplete, with nothing uncovered"
 
-        # every interval: the crossing test of the covering, re-run
+        # every interval: the crossing test of the covering, re-run on the rescaled data
+        data = self._scaled()
         for (lo, hi, lev), sc, wc in zip(iv, self.scalings, self.centres):
-            why = self._interval_failure(float(lo), float(hi), float(lev), sc, float(wc), points)
+            why = self._interval_failure(float(lo), float(hi), float(lev), sc, float(wc), points, data)
             if why:
                 return f"interval [{lo:.6g}, {hi:.6g}] at level {lev:.6g}: {why}"
 
-        return self._lower_failure(iv)
+        return self._lower_failure(iv, data)
 
-    def _interval_failure(self, lo: float, hi: float, lev: float, sc, wc: float, points: int) -> str:
-        A, B, C, D = self._system
+    def _interval_failure(self, lo: float, hi: float, lev: float, sc, wc: float, points: int, data) -> str:
+        A, B, C, D, disc, e = data
+        # the level and scalings of M̂ = M/2^e (exact): the test on them is the test on M
+        sc, lev = to_scaled(sc, e), float(times_pow2(lev, -e))
         ok, why = scalings_commute(self.structure, sc)
         if not ok:
             return why
@@ -231,11 +263,11 @@ class PeakCertificate:
         nu = _sample(nu_lo, nu_hi, points, offset=0.31)
         if not interval_holds(A, B, C, D, sc, lev, nu).all():
             return "Φ ⪯ 0 fails at a check point"
-        if self.dt and not holds(response_of(*self._discrete, nu_to_omega(nu, self.dt), self.dt), sc, lev).all():
+        if self.dt and not holds(response_of(*disc, nu_to_omega(nu, self.dt), self.dt), sc, lev).all():
             return "Φ ⪯ 0 fails at a check point of the directly evaluated M(e^{jωT})"
         return ""
 
-    def _lower_failure(self, iv: np.ndarray) -> str:
+    def _lower_failure(self, iv: np.ndarray, data) -> str:
         s, low, w = self.structure, float(self.lower), float(self.omega)
         if not (np.isfinite(low) and low >= 0):
             return f"invalid lower bound {self.lower!r}"
@@ -251,12 +283,17 @@ class PeakCertificate:
             return "lower_point is not the certificate's lower bound"
         if low == 0.0:
             return ""
+        A, B, C, D, disc, e = data
+        # the witness of M̂ = M/2^e is Δ̂ = 2^e·Δ (exact), with lower/2^e: every test below is scale-free on it
         if self.dt:
-            M = response_of(*self._discrete, np.array([w]), self.dt)[0]
+            M = response_of(*disc, np.array([w]), self.dt)[0]
         else:
-            M = response(*self._system, np.array([w]))[0]
+            M = response(A, B, C, D, np.array([w]))[0]
         delta = np.asarray(self.delta)
-        if delta.shape != (s.m, s.p) or not np.all(np.isfinite(delta)) or not s.contains(delta, tol=1e-8):
+        if delta.shape != (s.m, s.p) or not np.all(np.isfinite(delta)):
+            return "the witness Δ does not have the block structure"
+        delta, low = times_pow2(delta, e), float(times_pow2(low, -e))
+        if not s.contains(delta, tol=1e-8):
             return "the witness Δ does not have the block structure"
         if abs(float(np.max(s.block_norms(delta))) * low - 1.0) > WITNESS_TOL:
             return "the witness's largest block norm is not 1/lower"
@@ -271,21 +308,40 @@ class PeakCertificate:
         have a margin, ``(None, steps, ω)`` when ``max_steps`` ran out first (inconclusive: for stiff systems
         the bound ``‖C‖‖B‖/σ_min(jωI − A)²`` on the derivative makes the steps tiny). Discrete time: the walk
         runs in ν on the mapped system; ω is reported. An incomplete certificate (``upper = inf``) is walked at
-        ``covered_upper``."""
-        A, B, C, D = self._system
+        ``covered_upper``. A pole on the imaginary axis (unit circle) inside the range refutes it."""
+        A, B, C, D, _, e = self._scaled()
         iv = self.intervals.copy()
         iv[:, :2] = self._nu(iv[:, :2])
         # an incomplete certificate has upper = inf: the walk tries its covered level (and stops at a gap)
         level = self.upper if np.isfinite(self.upper) else self.covered_upper
         if not len(iv) or not np.isfinite(level):
             return False, 0, float(self.omega_range[0])
-        ok, steps, where = lipschitz_check(A, B, C, D, self.scalings, level, *self._nu(self.omega_range),
+        bad = boundary_poles(np.asarray(self._discrete[0], float) if self.dt else A, self.dt, self.omega_range)
+        if bad.size:
+            return False, 0, float(np.abs(np.angle(bad[0])) / self.dt if self.dt else abs(bad[0].imag))
+        scs = [to_scaled(sc, e) for sc in self.scalings]
+        ok, steps, where = lipschitz_check(A, B, C, D, scs, float(times_pow2(level, -e)), *self._nu(self.omega_range),
                                            max_steps=max_steps, intervals=iv)
         if self.dt:
             where = float(nu_to_omega(where, self.dt))
         if not ok and steps >= max_steps:
             return None, steps, where
         return ok, steps, where
+
+
+def _boundary_pole_failure(A: np.ndarray, dt: float, omega_range) -> str:
+    """Why no bound holds on ``omega_range`` (``""`` when none of the poles of ``A`` is on the imaginary axis
+    (unit circle) there, :func:`mubounds.frequency.boundary_poles`): ``M`` is unbounded at such a pole."""
+    bad = boundary_poles(A, dt, omega_range)
+    if not bad.size:
+        return ""
+    p = bad[np.argmin(np.abs(np.abs(bad) - 1.0) if dt else np.abs(bad.real))]
+    p = complex(p.real + 0.0, p.imag + 0.0)  # no "-0" in the message
+    where = (f"on the unit circle (|p| = {abs(p):.10g}) at ω = {abs(np.angle(p)) / dt:.6g} rad/s" if dt else
+             f"on the imaginary axis (damping ratio {0.0 - p.real / max(abs(p), 1e-300):.3g}) at ω = "
+             f"{abs(p.imag):.6g}")
+    return (f"the system has a pole at {p:.6g} {where}, inside omega_range {tuple(omega_range)}: M is unbounded "
+            f"there, so no finite bound holds")
 
 
 def _grid(A: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -297,18 +353,36 @@ def _grid(A: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return w[(w >= lo) & (w <= hi)]
 
 
-def _refined_peaks(A, B, C, D, s, grid, ups, uopts) -> list:
-    """``(ω, UpperBound)`` at the refined local maxima of the grid's pointwise bound (the largest few)."""
+class _OutOfTime(Exception):
+    """The deadline passed during the refinement of a grid peak."""
+
+
+def _refined_peaks(A, B, C, D, s, grid, ups, uopts, deadline: float = np.inf) -> list:
+    """``(ω, UpperBound)`` at the refined local maxima of the grid's pointwise bound (the largest few), as far
+    as ``deadline`` allows (a refinement cut short keeps its best point so far)."""
     v = np.asarray(ups.value)
     fin = np.isfinite(grid)
     is_max = [k for k in range(1, len(grid) - 1) if fin[k + 1] and grid[k - 1] > 0 and v[k] >= v[k - 1]
               and v[k] >= v[k + 1]]
     out = []
     for k in sorted(is_max, key=lambda k: -v[k])[:REFINED_PEAKS]:
-        def f(x, start=ups[k].scalings):
-            u = mu_upper(response(A, B, C, D, np.array([np.exp(x)]))[0], s, start=start, **uopts)
+        if time.perf_counter() > deadline:
+            break
+        seen = []
+
+        def f(x, start=ups[k].scalings, seen=seen):
+            if time.perf_counter() > deadline:
+                raise _OutOfTime
+            u = mu_upper(response(A, B, C, D, np.array([np.exp(x)]))[0], s, start=start, **timed(uopts, deadline))
+            seen.append((x, u))
             return u.value, u
-        x, val, u = bounded_max(f, np.log(grid[k - 1]), np.log(grid[k + 1]), REFINE_EVALS)
+        try:
+            x, val, u = bounded_max(f, np.log(grid[k - 1]), np.log(grid[k + 1]), REFINE_EVALS)
+        except _OutOfTime:
+            if not seen:
+                break
+            x, u = max(seen, key=lambda t: t[1].value)
+            val = u.value
         if val > v[k]:
             out.append((float(np.exp(x)), u))
     return out
@@ -350,9 +424,14 @@ def mu_peak(sys, blk, omega_range=None, *, eps: float = 2e-3, max_intervals: int
     in ω. ``eps``: the carving margin (level ≥ (1 + eps)·the centre's bound: the result is within a few
     ``eps`` of the pointwise peak; docs/decisions/0013); ``max_intervals`` / ``time_limit``: caps, after which
     the intervals so far are returned with ``complete=False``, ``upper = inf`` and their largest level as
-    ``covered_upper``. ``lower``: power iteration at the centres with
+    ``covered_upper`` (any ``time_limit > 0``: the deadline is checked in the grid, the refinement, before
+    every carving and before the lower bound, and every point LMI and the lower-bound search get only the
+    time left, so the overrun is about one carving; with no time left the lower bound is skipped, 0, and
+    the status says so). ``lower``: power iteration at the centres with
     the highest bounds (``seed`` its random stream). ``blk``: the block structure (μ-Tools rows);
-    ``check_stability``: refuse an unstable system (μ says nothing about robust stability otherwise);
+    ``check_stability``: refuse an unstable system (μ says nothing about robust stability otherwise); a pole
+    on the imaginary axis (unit circle) inside the range is refused either way (:class:`UnstableSystemError`:
+    ``M`` is unbounded there);
     ``upper_options``: keywords for the point LMIs (:func:`mu_upper`). A single full block gives the H∞ norm
     with its certificate.
     """
@@ -368,10 +447,20 @@ def mu_peak(sys, blk, omega_range=None, *, eps: float = 2e-3, max_intervals: int
     if check_stability:
         check_stable(sys, "system")
     if T:
-        A, B, C, D = bilinear_data(Ad, Bd, Cd, Dd)
+        A, B, C, D = bilinear_data(Ad, Bd, Cd, Dd)  # refuses z ≈ −1 itself, with its own message
         lo, hi = (float(x) for x in omega_to_nu([w_lo, w_hi], T))
+        if not all(np.all(np.isfinite(x)) for x in (A, B, C, D)):
+            raise MuInputError("sys: the bilinear map of the discrete system overflows (entries near the "
+                               "floating-point limits)")
     else:
         (A, B, C, D), lo, hi = (Ad, Bd, Cd, Dd), w_lo, w_hi
+    # unchecked or not, a pole on the axis (circle) in the range makes M unbounded there: no finite bound
+    why = _boundary_pole_failure(Ad, T, (w_lo, w_hi))
+    if why:
+        raise UnstableSystemError(f"sys: {why}")
+    # the covering runs on M̂ = M/2^e, realised exactly (._scale); levels, scalings and Δ are mapped back
+    kx, ex = exponents(B, C, D)
+    Bs, Cs, Ds = scaled_data(B, C, D, kx, ex)
 
     def physical(nu):
         """ν of the covering back to ω (the range's own ends exactly: the union must meet them)."""
@@ -381,45 +470,64 @@ def mu_peak(sys, blk, omega_range=None, *, eps: float = 2e-3, max_intervals: int
         return np.where(nu == lo, w_lo, np.where(nu == hi, w_hi, nu_to_omega(nu, T)))
 
     uopts = dict(upper_options or {})
-    # the first level: the largest pointwise bound on a grid (the intervals far from the peak come out wide)
-    grid = np.unique(np.r_[[lo], _grid(A, lo, hi), [hi]])
-    Mg = response(A, B, C, D, grid)
-    if T:
-        Md = response_of(Ad, Bd, Cd, Dd, physical(grid), T)
-        err = np.linalg.norm(Mg - Md, 2, axis=(1, 2)) / np.maximum(1.0, np.linalg.norm(Md, 2, axis=(1, 2)))
-        if err.max() > BILINEAR_AGREEMENT:
-            cond = np.linalg.cond(Ad + np.eye(len(Ad)))
-            raise MuInputError(f"the bilinear map of the discrete system disagrees with its response on the unit "
-                               f"circle by {err.max():.3g} (relative; cond(A + I) = {cond:.3g}): refusing a "
-                               f"bound it could not support")
-    ups = mu_upper(Mg, s, **uopts)
-    seeds = list(zip(grid, ups))
-    seeds += _refined_peaks(A, B, C, D, s, grid, ups, uopts)
-    # the first level: the largest pointwise bound, the peak refined (far from it the intervals come out wide)
-    level0 = (1.0 + eps) * max(float(u.value) for _, u in seeds)
-    intervals, left, centres = cover(A, B, C, D, s, (lo, hi), eps=eps, max_intervals=max_intervals,
-                                     deadline=deadline, level0=level0, upper_options=uopts, seeds=seeds)
+    seeds, intervals, left, centres = [], [], [(lo, hi)], []
+    if time.perf_counter() < deadline:
+        # the first level: the largest pointwise bound on a grid (the intervals far from the peak come out wide)
+        grid = np.unique(np.r_[[lo], _grid(A, lo, hi), [hi]])
+        Mg = response(A, Bs, Cs, Ds, grid)
+        if not np.all(np.isfinite(Mg)):
+            raise MuInputError("sys: the frequency response overflows the floating-point range on the grid")
+        if T:
+            Md = response_of(Ad, *scaled_data(Bd, Cd, Dd, kx, ex), physical(grid), T)
+            err = np.linalg.norm(Mg - Md, 2, axis=(1, 2)) / np.maximum(1.0, np.linalg.norm(Md, 2, axis=(1, 2)))
+            if err.max() > BILINEAR_AGREEMENT:
+                cond = np.linalg.cond(Ad + np.eye(len(Ad)))
+                raise MuInputError(f"the bilinear map of the discrete system disagrees with its response on the "
+                                   f"unit circle by {err.max():.3g} (relative; cond(A + I) = {cond:.3g}): "
+                                   f"refusing a bound it could not support")
+        ups = mu_upper(Mg, s, **timed(uopts, deadline))
+        seeds = list(zip(grid, ups))
+        seeds += _refined_peaks(A, Bs, Cs, Ds, s, grid, ups, uopts, deadline)
+        # the first level: the largest pointwise bound, the peak refined (far from it the intervals come out wide)
+        level0 = (1.0 + eps) * max(float(u.value) for _, u in seeds)
+        intervals, left, centres = cover(A, Bs, Cs, Ds, s, (lo, hi), eps=eps, max_intervals=max_intervals,
+                                         deadline=deadline, level0=level0, upper_options=uopts, seeds=seeds)
     complete = not left
     iv = np.array([[v.lo, v.hi, v.level] for v in intervals]) if intervals else np.zeros((0, 3))
     order = np.argsort(iv[:, 0], kind="stable")
     iv = iv[order]
     iv[:, :2] = physical(iv[:, :2])
-    scs = tuple(intervals[k].scalings for k in order)
+    iv[:, 2] = times_pow2(iv[:, 2], ex)  # the levels of M = 2^e·M̂
+    if not np.all(np.isfinite(iv[:, 2])):
+        raise MuInputError("sys: the certified level overflows the floating-point range")
+    scs = tuple(to_given(intervals[k].scalings, ex) for k in order)
     covered_upper = float(iv[:, 2].max()) if len(iv) else float("inf")
     # an incomplete covering bounds nothing on the whole range: upper = inf, the covered level apart
     upper = covered_upper if complete else float("inf")
-    status = "certified on the whole range" if complete else \
-        (f"incomplete: {len(left)} piece(s) uncovered after {len(intervals)} intervals "
-         f"({'interval cap' if len(intervals) >= max_intervals else 'time limit'}); upper = inf, "
-         f"covered_upper = {covered_upper:.6g} holds on the covered intervals only")
-    low_pt, w_low, delta = None, 0.0, np.zeros((s.m, s.p), complex)
+    why_stop = "interval cap" if len(intervals) >= max_intervals else "time limit"
+    status = "certified on the whole range" if complete else (
+        f"incomplete: {len(left)} piece(s) uncovered after {len(intervals)} intervals ({why_stop}); upper = inf, "
+        + (f"covered_upper = {covered_upper:.6g} holds on the covered intervals only" if intervals else
+           "no interval certified"))
+    low_pt, w_low, delta = None, w_lo, np.zeros((s.m, s.p), complex)
     if lower:
-        pts = sorted(centres, key=lambda t: -t[1])
-        ws = np.array([w for w, _ in pts[:LOWER_CENTRES]])
-        lows = mu_lower(response(A, B, C, D, ws), s, seed=seed, target=np.array([b for _, b in pts[:LOWER_CENTRES]]))
-        k = int(np.argmax(lows.value))
-        low_pt, w_low = lows[k], float(physical(ws[k]))
-        delta = low_pt.delta
+        # the centres with the highest pointwise bounds (the grid's, when time stopped before any carving)
+        pts = sorted(centres or [(w, float(u.value)) for w, u in seeds], key=lambda t: -t[1])[:LOWER_CENTRES]
+        now = time.perf_counter()
+        if pts and now < deadline:
+            ws = np.array([w for w, _ in pts])
+            lopts = {} if not np.isfinite(deadline) else {"time_limit": min(LOWER_TIME, (deadline - now) / len(ws))}
+            lows = mu_lower(response(A, Bs, Cs, Ds, ws), s, seed=seed, target=np.array([b for _, b in pts]),
+                            **lopts)
+            k = int(np.argmax(lows.value))
+            lp = lows[k]
+            # the witness of M̂ scaled back: Δ = Δ̂/2^e, lower = 2^e·lower̂ (exact)
+            low_pt = replace(lp, value=float(times_pow2(lp.value, ex)), delta=times_pow2(lp.delta, -ex),
+                             matrix=times_pow2(lp.matrix, ex))
+            w_low, delta = float(physical(ws[k])), low_pt.delta
+        else:
+            status += "; lower bound skipped (time limit)"
+            log.info("mu_peak: no time left for the lower bound (time_limit=%s)", time_limit)
     left_w = tuple(tuple(float(x) for x in physical(piece)) for piece in left)
     return PeakCertificate(upper, 0.0 if low_pt is None else float(low_pt.value), w_low, delta, iv, scs, complete,
                            status, (w_lo, w_hi), left_w, len(centres), time.perf_counter() - t0,

@@ -24,7 +24,7 @@ from ._kyp import crossings, whitened_q
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Interval", "cover", "holds", "interval_holds"]
+__all__ = ["Interval", "cover", "holds", "interval_holds", "timed"]
 
 # Interior points at which an interval is validated (besides its ends), and the shrink steps allowed.
 CHECK_POINTS = 8
@@ -43,6 +43,16 @@ class Interval:
     level: float
     centre: float
     scalings: Scalings
+
+
+def timed(upper_options: dict, deadline: float) -> dict:
+    """``upper_options`` with ``time_limit`` cut to what is left before ``deadline`` (a point LMI stopped early
+    returns a weaker, still certified bound). Call only while time is left."""
+    left = max(deadline - time.perf_counter(), 1e-6)  # mu_upper needs a positive limit
+    if not np.isfinite(left):
+        return upper_options
+    own = upper_options.get("time_limit")
+    return {**upper_options, "time_limit": left if own is None else min(float(own), left)}
 
 
 def _sample(lo: float, hi: float, k: int, offset: float = 0.5) -> np.ndarray:
@@ -165,6 +175,8 @@ def cover(A, B, C, D, s: BlockStructure, omega_range, *, eps: float, max_interva
             return sorted(rest), True
         return piece_list, False
 
+    # the deadline is checked before every carving: one carving (a Hamiltonian eigenproblem and SHRINKS
+    # pointwise checks) is the most it is overrun by, besides a point LMI cut by its own time limit
     for wc, u in sorted(seeds, key=lambda t: -t[1].value):
         if len(intervals) >= max_intervals or time.perf_counter() > deadline or not pieces:
             break
@@ -177,8 +189,10 @@ def cover(A, B, C, D, s: BlockStructure, omega_range, *, eps: float, max_interva
         wcs = [_centre(a, b, done_zero, done_inf) for a, b in todo]
         done_zero = done_zero or 0.0 in wcs
         done_inf = done_inf or np.inf in wcs
-        ups = mu_upper(response(A, B, C, D, np.array(wcs)), s, **upper_options)
+        ups = mu_upper(response(A, B, C, D, np.array(wcs)), s, **timed(upper_options, deadline))
         for (a, b), wc, u in zip(todo, wcs, ups):
+            if time.perf_counter() > deadline:
+                break
             pieces, ok = carve(pieces, wc, u)
             if not ok and (a, b) in pieces:
                 # nothing validated around this centre: split the piece so the next round tries new ones

@@ -27,6 +27,10 @@ __all__ = ["PeakBnb", "bnb_at_peak"]
 
 log = logging.getLogger(__name__)
 
+# Headline numbers are copies of the certificates' (exact); an upper bound recomputed by another solve of the
+# same LMI (the sweep's grid point against the branch and bound's root) agrees to the solver's certified gap.
+_TIE, _SOLVER_TIE = 1e-12, 1e-5
+
 
 @dataclass(frozen=True)
 class PeakBnb:
@@ -41,8 +45,40 @@ class PeakBnb:
     points: dict = field(repr=False)
     elapsed: float = 0.0
 
-    def verify(self) -> bool:
-        return all(bool(r.verify()) for r in self.points.values())
+    def verify(self, sweep=None) -> bool:
+        """Every branch-and-bound result re-checked, and the headline numbers theirs: ``lower ≤ upper``,
+        ``upper`` at least every tightened point's bound, ``lower`` at least every point's verified lower
+        bound, ``gap`` = ``upper/lower − 1``. With the ``sweep`` it was made from, also that ``upper`` is the
+        largest grid (or refined peak) bound after tightening and ``lower`` one of the lower bounds found (a
+        lower bound from elsewhere, ``known_lower``, is checked by whoever passed it)."""
+        return self.failure(sweep) == ""
+
+    def failure(self, sweep=None) -> str:
+        """Why :meth:`verify` fails ("" when it holds)."""
+        if not (np.isfinite(self.upper) and 0 <= self.lower <= self.upper * (1 + _TIE)):
+            return f"bounds not ordered or not finite: lower {self.lower!r}, upper {self.upper!r}"
+        want = 0.0 if self.upper <= 0 else (self.upper / self.lower - 1 if self.lower > 0 else np.inf)
+        if not (self.gap == want or abs(self.gap - want) <= 1e-12 * max(1.0, abs(want))):
+            return f"gap {self.gap!r} is not upper/lower − 1 = {want!r}"
+        for w, r in self.points.items():
+            if not r.verify():
+                return f"the branch and bound at ω = {w:.6g} does not check"
+            if self.upper < r.upper * (1 - _SOLVER_TIE):
+                return f"upper is below the tightened bound at ω = {w:.6g}"
+            if self.lower < r.lower * (1 - _TIE):
+                return f"lower is below the verified lower bound found at ω = {w:.6g}"
+        if sweep is not None:
+            grid_w = np.r_[np.asarray(sweep.omega, float), float(sweep.peak_omega)]
+            grid_up = np.r_[np.asarray(sweep.upper, float), float(sweep.peak)]
+            for w, r in self.points.items():
+                grid_up[grid_w == w] = np.minimum(grid_up[grid_w == w], r.upper)
+            if self.upper < float(np.max(grid_up)) * (1 - _TIE):
+                return "upper is below a grid bound that was not tightened"
+            sources = [float(sweep.peak_lower)] + [r.lower for r in self.points.values()]
+            if self.lower > max(sources) * (1 + _TIE) and not any(
+                    abs(self.lower - v) <= _TIE * self.lower for v in sources):
+                return "lower is none of the lower bounds found (sweep or branch and bound)"
+        return ""
 
 
 def bnb_at_peak(sys, blk, sweep, *, rtol: float = 0.01, max_points: int | None = None,

@@ -37,7 +37,8 @@ class Status(str, enum.Enum):
     TIME_LIMIT = "time limit reached: bounds valid, gap not reached"
     NO_REAL = "no real parameters: the LMI bound of the root is returned"
     NO_LOWER = "no destabilising Δ found: the upper bound is certified for the cube searched"
-    ZERO = "μ = 0 exactly: MΔ is nilpotent for every structured Δ (acyclic block pattern of M)"
+    ZERO = ("μ = 0 exactly: MΔ is nilpotent for every structured Δ (acyclic block pattern of M), or the "
+            "certified upper bound (root LMI or partition) is 0")
 
 
 @dataclass(frozen=True)
@@ -103,8 +104,11 @@ class BnbResult:
         if not chk:
             return BnbCheck(False, f"lower-bound witness does not check: {chk.reason}")
         if self.status is Status.ZERO:
-            ok = self.lower == 0 and block_nilpotent(M, s)
-            return BnbCheck(ok, "" if ok else "μ = 0 claimed but MΔ is not nilpotent for every structured Δ")
+            if not (self.lower == 0 and self.upper == 0 and self.gap == 0):
+                return BnbCheck(False, "μ = 0 claimed with nonzero bounds or gap")
+            if block_nilpotent(M, s):
+                return BnbCheck(True)
+            # otherwise the root LMI or the partition must prove upper = 0 (the checks below)
         if not self.root.verify():
             return BnbCheck(False, "root certificate does not check")
         if not self.leaves:

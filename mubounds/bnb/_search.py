@@ -124,8 +124,9 @@ def mu_bnb(M, blk, *, rtol: float = 0.01, max_nodes: int = 2000, time_limit: flo
 
     Every lower bound (the root search, ``lower``, the leaves') is re-checked scale-free before it is used
     (:mod:`._witness`: ``MΔ`` has the eigenvalue 1 on the balanced problem), and ``lower ≤ upper`` always.
-    When ``MΔ`` is nilpotent for every structured Δ (an acyclic block pattern of ``M``), ``μ = 0`` exactly:
-    ``lower = upper = gap = 0`` with :attr:`Status.ZERO`.
+    When ``MΔ`` is nilpotent for every structured Δ (an acyclic block pattern of ``M``), or the certified
+    upper bound (root LMI or partition) is 0, ``μ = 0`` exactly: ``lower = upper = gap = 0`` with
+    :attr:`Status.ZERO` (never a ``gap = inf`` for want of a lower bound that cannot exist).
     """
     t0 = time.perf_counter()
     s = as_structure(blk)
@@ -181,6 +182,8 @@ def mu_bnb(M, blk, *, rtol: float = 0.01, max_nodes: int = 2000, time_limit: flo
                 warnings.warn(msg, MuSolverWarning, stacklevel=3)
                 log.warning(msg)
                 best = _zero_lower(M, s, "discarded: above the upper bound")
+        if up == 0:
+            status = Status.ZERO        # μ = 0 certified (root LMI or partition): no gap is left
         res = BnbResult(up, best.value, _gap(up, best.value), status, best, root, s, M, k0, tuple(leaves),
                         nodes, time.perf_counter() - t0)
         log.info("mu_bnb: %.6g <= mu <= %.6g (gap %.3g), %s, %d nodes, %.2f s", res.lower, res.upper,

@@ -3,10 +3,12 @@ r"""μ lower bounds with their witnesses: :func:`mu_lower` (public) over the per
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from ..errors import MuInputError, MuTypeError
-from ..results import LowerBound, check_lower_witness, stack
+from ..results import LowerBound, check_lower_bound, stack
 from ..structure import BlockStructure, as_structure
 from ..validation import as_matrix_stack, check_positive_float, check_positive_int
 from ._point import lower_bound_point
@@ -15,16 +17,22 @@ from ._stack import lower_bound_stack
 
 __all__ = ["mu_lower", "LowerPoint", "lower_bound_point", "lower_bound_stack"]
 
+log = logging.getLogger(__name__)
+
 
 def _finish(M: np.ndarray, s: BlockStructure, pt: LowerPoint, nrm: float) -> LowerBound:
-    """The search's result on ``M/nrm`` scaled back to ``M`` and re-checked there."""
+    """The search's result on ``M/nrm`` scaled back to ``M`` and re-checked there
+    (:func:`~mubounds.results.check_lower_bound`: the residual and the scale-free eigenvalue test); a witness
+    that fails is not returned: the bound falls back to 0 (always valid) and ``note`` says why."""
     zero = np.zeros((s.m, s.p), complex)
     value, delta = float(pt.value) * nrm, np.asarray(pt.delta, complex) / nrm
     if value > 0:
-        chk = check_lower_witness(M, s, delta, value)
+        chk = check_lower_bound(M, s, delta, value)
         if not chk:
+            log.info("mu_lower: candidate %.6g (%s) rejected by the witness check: %s", value, pt.method,
+                        chk.reason)
             return LowerBound(0.0, zero, pt.method, s, M, pt.iterations, 1.0,
-                              f"candidate {value:.6g} rejected: {chk.reason}")
+                              f"candidate {value:.6g} rejected, returned 0: {chk.reason}")
         return LowerBound(value, delta, pt.method, s, M, pt.iterations, chk.singularity, pt.note)
     return LowerBound(0.0, zero, pt.method, s, M, pt.iterations, 1.0, pt.note or "no destabilising Δ found")
 

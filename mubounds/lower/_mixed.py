@@ -18,7 +18,8 @@ import numpy as np
 from ._complex import complex_values
 from ._layout import _Cand, _Layout, _cand_from_Q
 from ._power import power_batch, random_starts, start_rounds
-from ._real import _ascend_sqp, _finish_real, _realign, _restore, _RealProblem, _targets, _vertex_search
+from ._real import (_ascend_sqp, _finish_real, _realign, _restore, _RealProblem, _targets, _vertex_search,
+                    is_near_real)
 from ._result import LowerPoint, _checked, _zero
 
 __all__ = ["mixed_candidates", "refine_mixed"]
@@ -113,6 +114,20 @@ def mixed_candidates(M, L: _Layout, rng, restarts: int, max_iter: int, deadline:
     return cands, total
 
 
+def _distinct_real(screened):
+    """The screened targets without repeats of an already-real eigenvalue (the same ``|λ|`` to 1e-9 from
+    another candidate would only spend the restoration budget on one point twice)."""
+    out, seen = [], []
+    for e in screened:
+        lt = e[2]
+        if is_near_real(lt) and e[4] != "warm":
+            if any(abs(abs(lt) - v) <= 1e-9 * abs(lt) for v in seen):
+                continue
+            seen.append(abs(lt))
+        out.append(e)
+    return out
+
+
 def refine_mixed(M, s, L: _Layout, cands, deadline, total, *, n_restore: int = _N_RESTORE,
                  n_ascent: int = _N_ASCENT, target: float = np.inf) -> LowerPoint:
     """Screen the candidates' eigenvalues, make the best ``n_restore`` exact (Im λ = 0), improve the best
@@ -137,11 +152,15 @@ def refine_mixed(M, s, L: _Layout, cands, deadline, total, *, n_restore: int = _
             near = np.flatnonzero((np.abs(lam.imag) <= 1e-8 * np.abs(lam)) & (lam.real > 0))
             if near.size:
                 tg = [(lam[near[np.argmax(lam[near].real)]], 1.0)] + tg
-        for lt, sign in tg:
-            score = (np.inf if cand.origin == "warm" else 1e6 + abs(lt) if cand.lam is not None
+        for j, (lt, sign) in enumerate(tg):
+            # the warm witness's own eigenvalue first; one already real needs no restoration: it ranks with
+            # the edges' exact points, ahead of complex ones that may never become real
+            exact = cand.lam is not None or is_near_real(lt)
+            score = (np.inf if cand.origin == "warm" and j == 0 else 1e6 + abs(lt) if exact
                      else abs(lt.real) - abs(lt.imag))
             screened.append((score, P, lt, sign, cand.origin))
     screened.sort(key=lambda e: -e[0])
+    screened = _distinct_real(screened)
     # make the best few exact (Im λ = 0)
     points = []   # (value, P, restored point, origin)
     for k, (_, P, lt, sign, origin) in enumerate(screened[:n_restore]):

@@ -4,6 +4,8 @@ r"""μ lower bounds with exact witnesses (one matrix).
 large eigenvalue ``λ`` and returns ``Δ = Q / λ``: then ``Δ M`` has the eigenvalue 1, so ``I − Δ M`` (and
 ``I − M Δ``) is singular and ``μ_Δ(M) ≥ λ / max_i σ̄(Q_i)``.
 
+* one (repeated) real scalar ``δI_k``: exact, ``μ = max{|λ| : λ a real eigenvalue of M}`` (0 if none;
+  :func:`one_real_block`);
 * complex structures (no real blocks): Packard–Doyle power iteration from all starts at once
   (:mod:`._power`); ``λ`` is any eigenvalue of largest modulus and the division by the complex ``λ`` (a phase
   rotation of every block) is exact (:mod:`._complex`); closed forms for a single block;
@@ -29,14 +31,42 @@ from ._mixed import mixed_candidates, refine_mixed
 from ._power import power_batch, random_starts, start_rounds, warm_start
 from ._result import LowerPoint, _better, _checked, _zero
 
-__all__ = ["LowerPoint", "lower_bound_point", "closed_form"]
+__all__ = ["LowerPoint", "lower_bound_point", "closed_form", "one_real_block"]
+
+_NEAR_REAL = 1e-3        # |Im λ| ≤ this·(|λ| + ‖M‖): an eigenvalue worth testing as a real one
+
+
+def one_real_block(M, s: BlockStructure) -> LowerPoint:
+    r"""μ of one (repeated) real scalar ``Δ = δI_k`` (``M`` k×k, real or complex), exactly:
+
+    .. math:: \mu(M) = \max\{1/|\delta| : \det(I - \delta M) = 0,\ \delta \in \mathbb{R}\}
+              = \max\{|\lambda| : \lambda \in \operatorname{spec}(M) \cap \mathbb{R}\},
+
+    0 when ``M`` has no nonzero real eigenvalue. A computed eigenvalue ``λ`` of a complex ``M`` is real only
+    up to rounding: its real part ``r`` is taken, the witness is ``Δ = I/r`` and it counts when it passes the
+    scale-free check ``σ_min(I − ΔM) ≤ tol·(1 + ‖M‖‖Δ‖)`` (:func:`~._result._checked`), largest ``|r|``
+    first. The returned value is always checked (or 0)."""
+    k = s[0].rows
+    lam = np.linalg.eigvals(M)
+    nrm = float(np.linalg.norm(M, 2))
+    lam = lam[np.isfinite(lam) & (lam.real != 0)]
+    near = lam[np.abs(lam.imag) <= _NEAR_REAL * (np.abs(lam) + nrm)]     # the others cannot pass the check
+    for r in sorted(near.real, key=lambda x: -abs(x)):
+        res = _checked(M, s, np.eye(k, dtype=complex) / r, abs(float(r)), "exact-real-eig", 0,
+                       "one real block: μ = the largest |real eigenvalue| of M")
+        if res is not None:
+            return res
+    return _zero(_Layout(s), 0, "one real block: M has no real eigenvalue, μ = 0")
 
 
 def closed_form(M, s: BlockStructure) -> LowerPoint | None:
-    """μ of a single complex block: ``σ̄(M)`` for a full block, ``ρ(M)`` for a repeated complex scalar
-    (``None`` for other structures or when the witness does not check)."""
-    if len(s) != 1 or not s.complex_only:
+    """μ of a single block: ``σ̄(M)`` for a full block, ``ρ(M)`` for a repeated complex scalar, the largest
+    |real eigenvalue| for a repeated real scalar (:func:`one_real_block`); ``None`` for other structures or
+    when a complex block's witness does not check."""
+    if len(s) != 1:
         return None
+    if not s.complex_only:
+        return one_real_block(M, s)
     b = s[0]
     if b.kind == "full":
         U, sv, Vh = np.linalg.svd(M)
@@ -71,12 +101,12 @@ def lower_bound_point(M: np.ndarray, s: BlockStructure, *, rng: np.random.Genera
     max_iter = max(int(max_iter), 1)
     if not np.any(M):
         return _zero(L, 0, "M = 0")
-    ws = None if warm_delta is None else warm_start(M, L, warm_delta)
-    if not s.complex_only:
-        return _real_or_mixed(M, s, L, rng, restarts, max_iter, deadline, ws, target, edges)
     r = closed_form(M, s)
     if r is not None:
         return r
+    ws = None if warm_delta is None else warm_start(M, L, warm_delta)
+    if not s.complex_only:
+        return _real_or_mixed(M, s, L, rng, restarts, max_iter, deadline, ws, target, edges)
     best, total = None, 0
     if ws is not None:
         val, lk = complex_values(M[None], np.zeros(1, int), L, ws[3][None])

@@ -16,10 +16,11 @@ from scipy.linalg import lapack as _lapack
 
 from ._layout import _TINY, _Cand, _Layout, _assemble_Q, _block_norm_max, _rows_R, _unit
 
-__all__ = []
+__all__ = ["is_near_real"]
 
 _REAL_TOL = 1e-13        # |Im λ| ≤ _REAL_TOL·|λ| counts as a real eigenvalue
 _SQP_ITERS = 30          # SLSQP iterations per ascent
+_NEAR_REAL = 1e-8        # |Im λ| ≤ this·|λ|: already real up to the Newton step that makes it exact
 
 
 def _eig_lr(A: np.ndarray):
@@ -265,14 +266,24 @@ def _ascend_sqp(P: _RealProblem, start, deadline, max_iter=None):
 
 
 def _targets(lam, k=2):
-    """Eigenvalues worth making real: largest |Re λ| − |Im λ|, with the sign to apply (+1 or −1 on Q)."""
+    """Eigenvalues worth making real, with the sign to apply (+1 or −1 on Q): the ``k`` of largest
+    ``|Re λ| − |Im λ|``, then every eigenvalue already real (``|Im λ| ≤ _NEAR_REAL·|λ|``: it needs no
+    restoration, and a smaller real one beats a large complex one that cannot be made real)."""
     score = np.abs(lam.real) - np.abs(lam.imag)
     order = np.argsort(-score)
     out = []
     for j in order[:k]:
         if abs(lam[j]) > 0 and score[j] > -0.5 * abs(lam[j]):
             out.append((lam[j], 1.0 if lam[j].real >= 0 else -1.0))
+    for j in order[k:]:
+        if abs(lam[j]) > 0 and abs(lam[j].imag) <= _NEAR_REAL * abs(lam[j]):
+            out.append((lam[j], 1.0 if lam[j].real >= 0 else -1.0))
     return out
+
+
+def is_near_real(lt) -> bool:
+    """An eigenvalue real to ``_NEAR_REAL`` (relative): screened ahead of the ones still to be made real."""
+    return abs(lt) > 0 and abs(lt.imag) <= _NEAR_REAL * abs(lt)
 
 
 def _finish_real(M, L: _Layout, P: _RealProblem, th, lam):

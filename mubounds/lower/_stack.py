@@ -43,7 +43,7 @@ def lower_bound_stack(M: np.ndarray, s: BlockStructure, *, rng: np.random.Genera
     idx = np.flatnonzero(live)
     if idx.size == 0:
         return out
-    if s.complex_only and len(s) == 1:
+    if len(s) == 1:     # one block: a closed form per point (exact, real blocks included)
         for k in idx:
             out[k] = lower_bound_point(M[k], s, rng=rng, restarts=restarts, max_iter=max_iter,
                                        time_limit=time_limit)

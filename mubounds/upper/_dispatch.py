@@ -97,7 +97,8 @@ def _solve_lmi(data, s, nrm, live, Mn, starts, sc_os, backend, opts) -> dict[int
 
 
 def mu_upper(M, blk, method: str = "lmi", *, backend: str = "structured", rtol: float = 1e-6,
-             max_steps: int = 30, time_limit: float | None = None, lower=None, start: Scalings | None = None):
+             max_steps: int = 30, time_limit: float | None = None, lower=None, start: Scalings | None = None,
+             **unknown):
     r"""Certified upper bound on the structured singular value ``μ_Δ(M)``.
 
     ``method="lmi"`` (default) minimises β over the scalings of the Fan–Tits–Doyle inequality
@@ -122,8 +123,13 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "structured", rtol: 
     Dinkelbach steps per point; ``time_limit`` seconds of wall-clock time for the whole call, re-checks
     included (None: no limit; the points then stop by their certificates or ``max_steps``).
     Returns an :class:`UpperBound` (``value``, ``scalings``, ``verify()``) or, for a stack, a
-    :class:`BoundStack` of them whose ``value`` is an array.
+    :class:`BoundStack` of them whose ``value`` is an array. Any other keyword in ``unknown`` (e.g. a
+    misspelt key of the ``upper_options`` that :func:`mu_peak`, :func:`mu_sweep` or :func:`mu_bnb` pass on)
+    raises :class:`~mubounds.errors.MuInputError` naming it and the valid ones.
     """
+    if unknown:
+        raise MuInputError(f"mu_upper (or the upper_options passed on to it) got unknown option(s) "
+                           f"{sorted(unknown)}; valid: {sorted(OPTIONS)}")
     t0 = time.perf_counter()
     s = as_structure(blk)
     data, single = as_matrix_stack(M, s)
@@ -139,6 +145,10 @@ def mu_upper(M, blk, method: str = "lmi", *, backend: str = "structured", rtol: 
     points = _bounds(data, s, method, backend, start, dict(rtol=rtol, max_steps=max_steps,
                                                            deadline=t0 + time_limit), lows)
     return points[0] if single else stack(points)
+
+
+#: the keywords mu_upper accepts besides M and blk
+OPTIONS = ("method", "backend", "rtol", "max_steps", "time_limit", "lower", "start")
 
 
 def _check_start(start, s: BlockStructure) -> None:

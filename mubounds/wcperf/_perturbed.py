@@ -45,13 +45,23 @@ class StateSpace:
 
     def stable(self, delta) -> bool:
         """Is the loop closed by ``diag(delta)`` (well posed and) stable?"""
+        return bool(self.stable_many(np.atleast_2d(np.asarray(delta, float)))[0])
+
+    def stable_many(self, deltas: np.ndarray) -> np.ndarray:
+        """:meth:`stable` for a batch of δ (B, n), in one stacked eigenvalue call: ``A_Δ = A + B_1Δ(I −
+        D_{11}Δ)^{-1}C_1`` Hurwitz, ``I − D_{11}Δ`` not numerically singular (``cond ≤ 10¹²``)."""
         n = self.n
-        Dl = np.diag(np.asarray(delta, float))
-        loop = np.eye(n) - self.D[:n, :n] @ Dl
-        if np.linalg.cond(loop) > 1e12:
-            return False
-        Acl = self.A + self.B[:, :n] @ Dl @ np.linalg.solve(loop, self.C[:n])
-        return bool(np.max(np.linalg.eigvals(Acl).real, initial=-np.inf) < 0)
+        d = np.atleast_2d(np.asarray(deltas, float))
+        loop = np.eye(n)[None] - self.D[None, :n, :n] * d[:, None, :]
+        with np.errstate(all="ignore"):
+            posed = np.linalg.cond(loop) <= 1e12
+        out = np.zeros(d.shape[0], dtype=bool)
+        if not np.any(posed):
+            return out
+        X = np.linalg.solve(loop[posed], np.broadcast_to(self.C[:n], (int(posed.sum()),) + self.C[:n].shape))
+        Acl = self.A[None] + (self.B[None, :, :n] * d[posed][:, None, :]) @ X
+        out[posed] = np.max(np.linalg.eigvals(Acl).real, axis=1, initial=-np.inf) < 0
+        return out
 
 
 @dataclass(frozen=True)
@@ -103,14 +113,18 @@ def vertices(n: int) -> np.ndarray:
 
 
 def best_stable(G, w, ss: StateSpace, deltas: np.ndarray, values: np.ndarray | None = None) -> Achieved | None:
-    """The candidate of largest grid gain that is stable (checked highest first); a destabilising candidate
-    met on the way is returned instead (``wc = ∞``)."""
+    """The candidate of largest grid gain, every candidate checked for stability first: a destabilising one
+    is returned instead (``wc = ∞``; the one of largest gain among them). None when no candidate has a
+    finite gain."""
     deltas = np.atleast_2d(deltas)
     vals = perturbed_gains(G, ss.n, deltas) if values is None else values
     peak = vals.max(axis=1)
-    for b in np.argsort(-peak, kind="stable"):
-        if not ss.stable(deltas[b]):
+    order = np.argsort(-peak, kind="stable")
+    stable = ss.stable_many(deltas)
+    for b in order:     # a lower-gain candidate may still be the unstable one: all of them are checked
+        if not stable[b]:
             return Achieved(deltas[b].copy(), np.inf, np.nan, False)
+    for b in order:
         if np.isfinite(peak[b]):
             return Achieved(deltas[b].copy(), float(peak[b]), float(w[int(np.argmax(vals[b]))]), True)
     return None
