@@ -220,3 +220,82 @@ def test_fuzz_certificates_hold(rows, seed, kind, decades, eps_exp):
     assert up.value <= osb.value * (1 + 1e-7)
     if up.gap is not None:  # weak duality against the other solver's certified bound
         assert up.value * (1 - up.gap) <= ref_bound(M, s) * (1 + 1e-9)
+
+
+# --- the generators that found the second round's defects (issue "No false certificate, second round") ------
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(2, 4), seed=st.integers(0, 2**31 - 1), decades=st.floats(0.0, 8.0),
+       nilpotent=st.booleans())
+def test_fuzz_branch_and_bound_on_nilpotent_and_badly_scaled_matrices(n, seed, decades, nilpotent):
+    """Strictly upper-triangular M (μ = 0 exactly for real scalars: every MΔ is nilpotent) gets lower = 0;
+    D M D⁻¹ over up to 8 decades keeps the bracket of M (μ is invariant): each lower below the other's upper."""
+    from mubounds.bnb import mu_bnb
+
+    rng = np.random.default_rng(seed)
+    blk = [[-1, 0]] * n
+    M = crandn(rng, n, n)
+    if nilpotent:
+        M = np.triu(M, 1)
+    d = 10.0 ** rng.uniform(-decades / 2, decades / 2, n)
+    r0 = mu_bnb(M, blk, rtol=0.05, max_nodes=60, time_limit=None)
+    r = mu_bnb(d[:, None] * M / d[None, :], blk, rtol=0.05, max_nodes=60, time_limit=None)
+    assert r0.verify() and r.verify()
+    if nilpotent:
+        assert r0.lower == 0.0 and r.lower == 0.0
+    assert r.lower <= r0.upper * (1 + 1e-9) and r0.lower <= r.upper * (1 + 1e-9)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), exponent=st.integers(-300, 300), tamper=st.sampled_from(
+    ["level", "drop", "lower"]))
+def test_fuzz_whole_axis_certificates_at_extreme_magnitudes_and_tampered(seed, exponent, tamper):
+    """mu_peak of α·M is |α| times that of M for α = 10^±300 (both certificates verify, each lower bound below
+    the other's upper), and a tampered certificate (an interval's level lowered 10 %, an interval removed,
+    the lower bound raised 10 %) is rejected."""
+    import dataclasses
+
+    from mubounds import mu_peak
+
+    rng = np.random.default_rng(seed)
+    n = 3
+    A = rng.standard_normal((n, n))
+    A -= (np.linalg.eigvals(A).real.max() + 0.3) * np.eye(n)
+    sys = control.ss(A, rng.standard_normal((n, 2)), rng.standard_normal((2, n)), np.zeros((2, 2)))
+    blk = [[-1, 0], [1, 1]]
+    base = mu_peak(sys, blk)
+    a = 10.0 ** exponent
+    big = mu_peak(control.ss(sys.A, sys.B, a * sys.C, a * sys.D), blk)
+    assert base.verify() and big.verify() and base.complete and big.complete
+    assert big.lower <= a * base.upper * (1 + 1e-9) and a * base.lower <= big.upper * (1 + 1e-9)
+    iv = base.intervals.copy()
+    if tamper == "level":
+        k = int(np.argmax(iv[:, 2]))
+        iv[k, 2] *= 0.9
+        forged = dataclasses.replace(base, intervals=iv)
+    elif tamper == "drop" and len(iv) > 1:
+        forged = dataclasses.replace(base, intervals=np.delete(iv, len(iv) // 2, axis=0))
+    else:
+        forged = dataclasses.replace(base, lower=base.lower * 1.1 + 1e-12)
+    assert not forged.verify()
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), zeta_exp=st.floats(-8.0, -1.0), w_exp=st.floats(-5.0, 5.0),
+       c_exp=st.floats(-4.0, 4.0))
+def test_fuzz_stability_verdict_of_slow_light_modes_is_scale_free(seed, zeta_exp, w_exp, c_exp):
+    """A stable system with a light mode (ζ = 1e-8…0.1 at 1e-5…1e5 rad/s) is accepted, and so is its copy
+    in another time unit (s → s/c): the verdict may not depend on the unit."""
+    from mubounds.frequency import check_stable
+
+    rng = np.random.default_rng(seed)
+    z, w = 10.0 ** zeta_exp, 10.0 ** w_exp
+    A = np.zeros((4, 4))
+    A[:2, :2] = [[-z * w, w * np.sqrt(1 - z * z)], [-w * np.sqrt(1 - z * z), -z * w]]
+    A[2:, 2:] = -np.diag(rng.uniform(0.5, 2.0, 2))
+    T = np.eye(4) + 0.2 * rng.standard_normal((4, 4))
+    A = T @ A @ np.linalg.inv(T)
+    B, C = rng.standard_normal((4, 1)), rng.standard_normal((1, 4))
+    c = 10.0 ** c_exp
+    for Ax in (A, A / c):
+        check_stable(control.ss(Ax, B, C, 0.0))
