@@ -261,3 +261,18 @@ def test_a_discrete_certificate_is_homogeneous():
         assert r.complete and r.verify(), r.failure()
         assert ref.upper / (1 + EPS) <= r.upper / alpha <= ref.upper * (1 + EPS)
         assert r.upper / alpha >= ref.lower * (1 - 1e-9)
+
+
+def test_the_zero_system_is_certified_zero_and_a_level_zero_forgery_is_not():
+    """M ≡ 0 (B = 0): μ = 0 everywhere, a complete certificate at level 0 that verifies; the same level-0
+    certificate moved onto a nonzero system is rejected."""
+    import dataclasses
+
+    zero = control.ss(np.array([[-1.0]]), np.zeros((1, 2)), np.zeros((2, 1)), np.zeros((2, 2)))
+    c = mu_peak(zero, [[1, 1], [1, 1]])
+    assert c.complete and c.upper == 0.0 and c.verify()
+    other = mu_peak(control.ss(np.array([[-1.0]]), np.ones((1, 2)), np.ones((2, 1)), np.zeros((2, 2))),
+                    [[1, 1], [1, 1]])
+    forged = dataclasses.replace(other, intervals=c.intervals, scalings=c.scalings, centres=c.centres,
+                                 upper=0.0, covered_upper=0.0, lower=0.0)
+    assert not forged.verify()

@@ -198,8 +198,10 @@ class PeakCertificate:
         iv = np.asarray(self.intervals, float)
         if iv.ndim != 2 or iv.shape[1] != 3 or len(iv) != len(self.scalings) or len(iv) != len(self.centres):
             return "intervals, scalings and centres do not match"
-        if np.any(np.isnan(iv)) or not np.all(np.isfinite(iv[:, 2])) or np.any(iv[:, 2] <= 0):
+        if np.any(np.isnan(iv)) or not np.all(np.isfinite(iv[:, 2])) or np.any(iv[:, 2] < 0):
             return "an interval with an invalid level"
+        if np.any(iv[:, 2] == 0) and not _identically_zero(A, B, C, D):
+            return "a level-0 interval, but M is not identically zero"
         if np.any(iv[:, 0] > iv[:, 1]) or np.any(iv[:, 0] < w_lo) or np.any(iv[:, 1] > w_hi):
             return "an interval outside omega_range (or with its ends reversed)"
         if np.any(np.diff(iv[:, 0]) < 0):
@@ -232,6 +234,8 @@ class PeakCertificate:
         # every interval: the crossing test of the covering, re-run on the rescaled data
         data = self._scaled()
         for (lo, hi, lev), sc, wc in zip(iv, self.scalings, self.centres):
+            if lev == 0:
+                continue   # M ≡ 0 (checked above): μ = 0 at every frequency, no scalings needed
             why = self._interval_failure(float(lo), float(hi), float(lev), sc, float(wc), points, data)
             if why:
                 return f"interval [{lo:.6g}, {hi:.6g}] at level {lev:.6g}: {why}"
@@ -342,6 +346,19 @@ def _boundary_pole_failure(A: np.ndarray, dt: float, omega_range) -> str:
              f"{abs(p.imag):.6g}")
     return (f"the system has a pole at {p:.6g} {where}, inside omega_range {tuple(omega_range)}: M is unbounded "
             f"there, so no finite bound holds")
+
+
+def _identically_zero(A, B, C, D) -> bool:
+    """``M(s) ≡ 0``: ``D = 0`` and every Markov parameter ``C Aᵏ B`` (k < n) is exactly zero (a structural
+    zero: a system that is zero only up to rounding gets a positive level from the covering, not this)."""
+    if np.any(D != 0):
+        return False
+    X = np.asarray(B)
+    for _ in range(max(A.shape[0], 1)):
+        if np.any(C @ X != 0):
+            return False
+        X = A @ X
+    return True
 
 
 def _grid(A: np.ndarray, lo: float, hi: float) -> np.ndarray:
