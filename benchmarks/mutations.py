@@ -23,8 +23,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-UPPER_TESTS = ("tests/test_upper.py", "tests/test_structured.py", "tests/test_references.py", "tests/test_soundness.py",
-               "tests/test_duality.py")
+UPPER_TESTS = ("tests/test_forgery.py", "tests/test_upper.py", "tests/test_structured.py", "tests/test_references.py",
+               "tests/test_soundness.py", "tests/test_duality.py")
 LOWER_TESTS = ("tests/test_lower.py", "tests/test_lower_soundness.py", "tests/test_references.py",
                "tests/test_soundness.py")
 AXIS_TESTS = ("tests/test_axis.py", "tests/test_axis_forgery.py", "tests/test_axis_limits.py", "tests/test_discrete_mu.py")
@@ -98,6 +98,33 @@ MUTANTS = (
     Mutant("lower-unstructured", "mubounds/results.py",
            "structured = s.contains(delta, tol=1e-8)", "structured = True",
            LOWER_TESTS, "an unstructured Δ accepted as witness"),
+    # --- whole-axis certificates (PeakCertificate.verify) ---
+    Mutant("axis-coverage-gap", "mubounds/axis/__init__.py",
+           "                if a > reach:\n                    return f\"a gap", "                if False:\n                    return f\"a gap",
+           AXIS_TESTS, "verify() no longer checks the covering for gaps (the issue's mutation)"),
+    Mutant("axis-coverage-reach", "mubounds/axis/__init__.py",
+           "            if reach != w_hi:", "            if False:",
+           AXIS_TESTS, "verify() no longer checks that the intervals reach ω_hi"),
+    Mutant("axis-crossing", "mubounds/axis/__init__.py",
+           "            if np.any(inside):\n                return f\"det Φ crosses zero inside",
+           "            if False:\n                return f\"det Φ crosses zero inside",
+           AXIS_TESTS, "verify() ignores a crossing of det Φ inside an interval (samples only)"),
+    Mutant("axis-centre-strict", "mubounds/axis/__init__.py",
+           "        if not ev + slack < 0:\n            return f\"Φ is not negative definite at the centre",
+           "        if False:\n            return f\"Φ is not negative definite at the centre",
+           AXIS_TESTS, "verify() does not require Φ ≺ 0 at an interval's centre"),
+    Mutant("axis-upper-largest-level", "mubounds/axis/__init__.py",
+           "            if not len(iv) or not self.upper == covered:", "            if not len(iv):",
+           AXIS_TESTS, "upper need not be the largest certified level"),
+    Mutant("axis-witness-singular", "mubounds/axis/__init__.py",
+           "        if not lam.size or float(np.min(np.abs(lam - 1.0))) > WITNESS_TOL:", "        if not lam.size:",
+           AXIS_TESTS, "the lower bound's witness need not make I − MΔ singular"),
+    Mutant("axis-boundary-pole", "mubounds/axis/__init__.py",
+           "        if bad.size:\n            return False, 0,", "        if False:\n            return False, 0,",
+           AXIS_TESTS, "verify_rigorous() walks across a pole on the imaginary axis"),
+    Mutant("axis-stability-margin", "mubounds/frequency.py",
+           "STABILITY_MARGIN = 1e-9", "STABILITY_MARGIN = -1e-3",
+           AXIS_TESTS + ("tests/test_sweep.py",), "slightly unstable systems accepted as stable"),
     # --- lower bounds (mubounds/lower) ---
     Mutant("lower-zero-for-repeated-real", "mubounds/lower/__init__.py",
            "    zero = np.zeros((s.m, s.p), complex)\n    value, delta = float(pt.value) * nrm, np.asarray(pt.delta, complex) / nrm\n",

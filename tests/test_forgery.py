@@ -139,3 +139,18 @@ def test_worst_case_performance_forgeries():
     d[1] *= 3.0                                                                 # δ outside its box
     assert not dataclasses.replace(wc, deltas=d).verify()
     assert not dataclasses.replace(wc, grid_certificates={}).verify()           # certificates dropped
+
+
+def test_a_non_hermitian_g_cannot_certify_a_bound_below_mu():
+    """For a real δ the G term vanishes only when G is Hermitian: with M = [[2]] (μ = 2 for one real scalar)
+    G = 10j would make Mᴴ P M + j(Mᴴ G − Gᴴ M) = 4 − 40 < 0, "certifying" a bound near 0. The checker refuses."""
+    from mubounds.certificate import Scalings, check_upper_certificate
+    from mubounds import as_structure
+
+    M = np.array([[2.0 + 0j]])
+    s = as_structure([[-1, 0]])
+    forged = Scalings(np.eye(1, dtype=complex), np.eye(1, dtype=complex), np.array([[10j]]))
+    assert not check_upper_certificate(M, s, forged, 1e-3)
+    assert mu_lower(M, [[-1, 0]]).value == pytest.approx(2.0)
+    honest = mu_upper(M, [[-1, 0]])
+    assert not dataclasses.replace(honest, scalings=forged, value=1e-3).verify()
