@@ -154,3 +154,38 @@ def test_a_non_hermitian_g_cannot_certify_a_bound_below_mu():
     assert mu_lower(M, [[-1, 0]]).value == pytest.approx(2.0)
     honest = mu_upper(M, [[-1, 0]])
     assert not dataclasses.replace(honest, scalings=forged, value=1e-3).verify()
+
+
+def _similarity_scalings(M):
+    """``P = TᴴT`` with ``T = V⁻¹`` (eigenvectors): ``σ̄(T M T⁻¹) = ρ(M)``, the bound of an unstructured
+    similarity, below μ whenever the structure does not allow it."""
+    _, V = np.linalg.eig(M)
+    T = np.linalg.inv(V)
+    return T.conj().T @ T
+
+
+@pytest.mark.parametrize("blk, what", [([[3, 3]], "a full block's scaling that is not d·I"),
+                                       ([[1, 1]] * 3, "a P that is not block diagonal")])
+def test_scalings_that_do_not_commute_with_delta_are_refused(rng, blk, what):
+    """An unstructured similarity gets σ̄ down to ρ(M) < μ: the structure checks must refuse it."""
+    from mubounds.certificate import Scalings, check_upper_certificate
+    from mubounds import as_structure
+
+    M = crandn(rng, 3, 3)
+    lo = mu_lower(M, blk)
+    rho = float(np.abs(np.linalg.eigvals(M)).max())
+    assert lo.verify() and rho < 0.95 * lo.value, what      # the forged value is provably below μ
+    P = _similarity_scalings(M)
+    forged = Scalings(P, P, None)
+    assert not check_upper_certificate(M, as_structure(blk), forged, rho * 1.001), what
+
+
+def test_a_repeated_scalar_needs_the_same_scaling_on_both_sides():
+    """δI₂ (complex) on M = 2I has μ = 2; P_z = I, P_w = 4I would certify 1."""
+    from mubounds.certificate import Scalings, check_upper_certificate
+    from mubounds import as_structure
+
+    M = 2.0 * np.eye(2, dtype=complex)
+    forged = Scalings(np.eye(2, dtype=complex), 4.0 * np.eye(2, dtype=complex), None)
+    assert not check_upper_certificate(M, as_structure([[2, 0]]), forged, 1.0001)
+    assert mu_lower(M, [[2, 0]]).value == pytest.approx(2.0)
