@@ -251,8 +251,8 @@ def test_fuzz_branch_and_bound_on_nilpotent_and_badly_scaled_matrices(n, seed, d
     ["level", "drop", "lower"]))
 def test_fuzz_whole_axis_certificates_at_extreme_magnitudes_and_tampered(seed, exponent, tamper):
     """mu_peak of α·M is |α| times that of M for α = 10^±300 (both certificates verify, each lower bound below
-    the other's upper), and a tampered certificate (an interval's level lowered 10 %, an interval removed,
-    the lower bound raised 10 %) is rejected."""
+    the other's upper), and a tampered certificate (the level at the lower bound's frequency put below the
+    lower bound, an interval removed, the lower bound raised 10 %) is rejected."""
     import dataclasses
 
     from mubounds import mu_peak
@@ -270,8 +270,10 @@ def test_fuzz_whole_axis_certificates_at_extreme_magnitudes_and_tampered(seed, e
     assert big.lower <= a * base.upper * (1 + 1e-9) and a * base.lower <= big.upper * (1 + 1e-9)
     iv = base.intervals.copy()
     if tamper == "level":
-        k = int(np.argmax(iv[:, 2]))
-        iv[k, 2] *= 0.9
+        # the interval holding the lower bound's frequency claims less than the verified lower bound there:
+        # false for sure (lowering some other interval may still be true where μ is below its level)
+        k = int(np.flatnonzero((iv[:, 0] <= base.omega) & (base.omega <= iv[:, 1]))[0])
+        iv[k, 2] = 0.9 * base.lower
         forged = dataclasses.replace(base, intervals=iv)
     elif tamper == "drop" and len(iv) > 1:
         forged = dataclasses.replace(base, intervals=np.delete(iv, len(iv) // 2, axis=0))
