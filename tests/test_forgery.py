@@ -189,3 +189,22 @@ def test_a_repeated_scalar_needs_the_same_scaling_on_both_sides():
     forged = Scalings(np.eye(2, dtype=complex), 4.0 * np.eye(2, dtype=complex), None)
     assert not check_upper_certificate(M, as_structure([[2, 0]]), forged, 1.0001)
     assert mu_lower(M, [[2, 0]]).value == pytest.approx(2.0)
+
+
+def test_a_full_block_needs_d_times_identity_on_each_side(rng):
+    """One full block: μ = σ̄(M). P_z = diag(0.01, 1, 1) with P_w = I (no common d·I) would certify σ̄(D_z M) <
+    σ̄(M); and P_w non-scalar with P_z = I likewise: both refused."""
+    from mubounds.certificate import Scalings, check_upper_certificate
+    from mubounds import as_structure
+
+    M = crandn(rng, 3, 3)
+    s = as_structure([[3, 3]])
+    mu = float(np.linalg.norm(M, 2))
+    Dz = np.diag([0.1, 1.0, 1.0]).astype(complex)
+    low = float(np.linalg.norm(Dz @ M, 2))
+    assert low < 0.99 * mu
+    assert not check_upper_certificate(M, s, Scalings(Dz @ Dz, np.eye(3, dtype=complex), None), low * 1.001)
+    Dw = np.diag([10.0, 1.0, 1.0]).astype(complex)
+    low2 = float(np.linalg.norm(M @ np.linalg.inv(Dw), 2))
+    assert low2 < 0.99 * mu
+    assert not check_upper_certificate(M, s, Scalings(np.eye(3, dtype=complex), Dw @ Dw, None), low2 * 1.001)
