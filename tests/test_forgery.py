@@ -208,3 +208,15 @@ def test_a_full_block_needs_d_times_identity_on_each_side(rng):
     low2 = float(np.linalg.norm(M @ np.linalg.inv(Dw), 2))
     assert low2 < 0.99 * mu
     assert not check_upper_certificate(M, s, Scalings(np.eye(3, dtype=complex), Dw @ Dw, None), low2 * 1.001)
+
+
+def test_p_z_coupling_blocks_is_refused_even_with_a_block_diagonal_p_w():
+    """Two complex scalars on M = [[1, 0], [−1, 0]]: μ = 1 (δ₁ = 1). P_z = [[1, .99], [.99, 1]], P_w = I gives
+    Mᴴ P_z M = 0.02 at (1,1), a "bound" of 0.14: refused (P_z must be block diagonal)."""
+    from mubounds.certificate import Scalings, check_upper_certificate
+    from mubounds import as_structure
+
+    M = np.array([[1.0, 0.0], [-1.0, 0.0]], complex)
+    Pz = np.array([[1.0, 0.99], [0.99, 1.0]], complex)
+    assert mu_lower(M, [[1, 1]] * 2).value == pytest.approx(1.0)
+    assert not check_upper_certificate(M, as_structure([[1, 1]] * 2), Scalings(Pz, np.eye(2, dtype=complex), None), 0.15)
