@@ -220,3 +220,15 @@ def test_p_z_coupling_blocks_is_refused_even_with_a_block_diagonal_p_w():
     Pz = np.array([[1.0, 0.99], [0.99, 1.0]], complex)
     assert mu_lower(M, [[1, 1]] * 2).value == pytest.approx(1.0)
     assert not check_upper_certificate(M, as_structure([[1, 1]] * 2), Scalings(Pz, np.eye(2, dtype=complex), None), 0.15)
+
+
+def test_g_on_a_complex_block_cannot_lower_the_bound():
+    """A complex scalar on M = [[2j]] has μ = 2; G = −0.99 there would give Mᴴ M + j(MᴴG − GᴴM) = 4 − 3.96, a
+    "bound" of 0.2: G belongs to real blocks only."""
+    from mubounds.certificate import Scalings, check_upper_certificate, bound_from_scalings
+    from mubounds import as_structure
+
+    M = np.array([[2j]])
+    forged = Scalings(np.eye(1, dtype=complex), np.eye(1, dtype=complex), np.array([[-0.99 + 0j]]))
+    assert bound_from_scalings(M, forged) < 0.25
+    assert not check_upper_certificate(M, as_structure([[1, 1]]), forged, 0.25)
