@@ -9,7 +9,10 @@ all eigenvalues in the unit disk (or damping ≥ ζ); branch and bound splits bo
 found δ (``_search``) whose loop is checked exactly.
 
 * :func:`sampled_stability_margin`: the bracket ``lower ≤ α* ≤ upper`` on the largest box scale α for which
-  every ``|δ_k| ≤ α`` gives a stable loop; ``upper`` comes with its destabilising δ.
+  every ``|δ_k| ≤ α`` gives a stable loop; ``upper`` comes with its destabilising δ. Its lower end comes, for
+  loops without computation delay, from one μ test on the unit circle of an LFT that covers the whole box
+  (``_circle``: the first-order model exact, the remainder a full block on the parameter channel), else from
+  the branch and bound.
 * :func:`sampled_damping`: ``ζ_cert ≤ ζ_min ≤ ζ_found`` over the box for the modes above a frequency.
 """
 
@@ -24,11 +27,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import MuInputError
+from ._circle import CircleCertificate, CircleModel, certify_circle, circle_model
 from ._enclosure import damping_room, eigen_model, enclose
 from ._loop import SampledLoop, sampled_loop
 from ._search import mode_damping, worst_damping, worst_radius
 
 __all__ = ["SampledLoop", "sampled_loop", "BoxCertificate", "StabilityMargin", "DampingBound",
+           "CircleModel", "CircleCertificate", "circle_model", "certify_circle", "MARGIN_METHODS",
            "certify_box", "sampled_stability_margin", "sampled_damping", "mode_damping", "worst_radius",
            "worst_damping"]
 
@@ -127,7 +132,8 @@ class StabilityMargin:
     on every leaf), and ``delta`` (``max |δ_k| = upper``) gives spectral radius ``radius`` ≥ 1, checked.
     ``upper = inf`` (``delta`` None) when no destabilising δ was found up to ``alpha_max``. ``status``:
     "bracketed" (``upper ≤ (1 + rtol) lower``), "incomplete" (wider: the certificate's budget ran out), or
-    "unstable" (the nominal loop, ``lower = upper = 0``)."""
+    "unstable" (the nominal loop, ``lower = upper = 0``). ``method``: "circle" (``circle`` proves ``lower``)
+    or "boxes" (``certificate`` does)."""
 
     lower: float
     upper: float
@@ -136,6 +142,8 @@ class StabilityMargin:
     status: str
     certificate: BoxCertificate | None = field(repr=False, default=None)
     elapsed: float = 0.0
+    circle: CircleCertificate | None = field(repr=False, default=None)
+    method: str = "boxes"
 
     def verify(self, loop: SampledLoop) -> bool:
         """Re-check the destabilising δ exactly, and the certificate's leaves: each proved again, and together
@@ -146,6 +154,8 @@ class StabilityMargin:
                 return False
         if self.lower > self.upper:
             return False
+        if self.lower > 0.0 and self.circle is not None and self.circle.bound >= self.lower:
+            return self.circle.verify(loop)
         cert = self.certificate
         if self.lower == 0.0:
             return cert is None or not cert.proved or cert.bound == 0.0
@@ -188,15 +198,29 @@ def _crossing(loop, direction, hi):
     return hi
 
 
+#: how :func:`sampled_stability_margin` proves its lower end ("auto": "circle" without computation delay)
+MARGIN_METHODS = ("auto", "circle", "boxes")
+
+
 def sampled_stability_margin(loop: SampledLoop, *, rtol: float = 0.01, alpha_max: float = 4.0,
-                             max_nodes: int = 4000) -> StabilityMargin:
+                             max_nodes: int = 4000, method: str = "auto",
+                             time_limit: float | None = None) -> StabilityMargin:
     r"""The bracket ``lower ≤ α* ≤ upper`` on the sampled-data robust-stability margin
     ``α* = sup{α : ρ(A_cl(δ)) < 1 for every |δ_k| ≤ α}``.
 
     ``upper``: the worst δ found on the box of ``alpha_max`` (corners, then ascent on ρ), scaled back along its
     ray to where ρ = 1 (bisection), searched again at that scale; its loop is checked exactly.
-    ``lower``: :func:`certify_box` at ``upper / (1 + rtol)``, halved while the certificate fails (``max_nodes``
-    boxes in all, a sixteenth at most per attempt); ``status`` says whether the bracket is within ``rtol``."""
+    ``lower``, method "circle": :func:`certify_circle` on the box of ``upper`` (of ``alpha_max`` when nothing
+    destabilises), ``lower = upper / μ̄`` (``time_limit`` seconds for its covering; when it does not complete,
+    the boxes run instead and the log says so); method "boxes": :func:`certify_box` at ``upper / (1 + rtol)``,
+    halved while the certificate fails (``max_nodes`` boxes in all, a sixteenth at most per attempt), never
+    below what the circle proved; method "auto" (default): the circle when the loop has no computation delay,
+    then the boxes if the bracket is still wider than ``rtol`` (the better lower end is kept, with the
+    certificate that proves it). ``status`` says whether the bracket is within ``rtol``."""
+    if method not in MARGIN_METHODS:
+        raise MuInputError(f"method must be one of {MARGIN_METHODS}, got {method!r}")
+    if method == "circle" and loop.delay != 0.0:
+        raise MuInputError(f"method 'circle' covers loops without computation delay; this one has {loop.delay:g} s")
     t0 = time.perf_counter()
     m = loop.n_params
     rho0 = loop.radius(np.zeros(m))
@@ -215,9 +239,18 @@ def sampled_stability_margin(loop: SampledLoop, *, rtol: float = 0.01, alpha_max
         upper, delta = t, t * direction
         scale = upper
     radius = loop.radius(delta) if delta is not None else math.nan
+    circ, floor, budget = None, 0.0, max_nodes
+    if method != "boxes" and loop.delay == 0.0:
+        circ = certify_circle(loop, upper if math.isfinite(upper) else float(alpha_max), time_limit=time_limit)
+        floor = min(circ.bound, upper)
+        if circ.bound == 0.0:
+            log.warning("sampled stability margin: the circle certificate failed (%s); the boxes run", circ.status)
+        elif method == "circle" or (math.isfinite(upper) and upper <= (1 + rtol) * floor * (1 + 1e-12)):
+            budget = 0
     trial = upper / (1 + rtol) if math.isfinite(upper) else float(alpha_max)
-    cert, left = None, max_nodes
-    while left > 0 and trial > 0:
+    cert, left = None, budget
+    # the boxes try only what the circle has not proved
+    while left > 0 and trial > floor:
         cert = certify_box(loop, trial, max_nodes=max(1, min(left, max_nodes // 16)))
         left -= cert.nodes
         if cert.proved:
@@ -228,12 +261,14 @@ def sampled_stability_margin(loop: SampledLoop, *, rtol: float = 0.01, alpha_max
             if np.max(np.abs(c)) < upper and r >= 1.0:
                 upper, delta, radius = float(np.max(np.abs(c))), c.copy(), r
         trial = min(trial, upper) / 2
-    lower = cert.bound if cert is not None and cert.proved else 0.0
+    boxes = cert.bound if cert is not None and cert.proved else 0.0
+    lower = max(boxes, floor)
     status = "bracketed" if math.isfinite(upper) and upper <= (1 + rtol) * lower * (1 + 1e-12) else "incomplete"
-    log.info("sampled stability margin: %.4g ≤ α* ≤ %.4g (%s, %d boxes)", lower, upper, status,
+    used = "circle" if floor > 0.0 and floor >= boxes else "boxes"
+    log.info("sampled stability margin: %.4g ≤ α* ≤ %.4g (%s, by %s; %d boxes)", lower, upper, status, used,
              cert.nodes if cert else 0)
-    return StabilityMargin(lower, upper, delta, radius, status, cert if lower > 0 else None,
-                           time.perf_counter() - t0)
+    return StabilityMargin(lower, upper, delta, radius, status, cert if boxes > 0 else None,
+                           time.perf_counter() - t0, circ if floor > 0.0 else None, used)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,132 @@
+"""The whole-box μ certificate of a sampled-data loop (mubounds.sampled._circle): the LFT covers A_cl(δ) on its
+box (the remainder bilinear bound holds at sampled δ), the certified box is never contradicted by dense
+samples and corners, it is not vacuous, and forged or mismatched certificates are rejected."""
+
+import dataclasses
+
+import control
+import numpy as np
+import pytest
+
+from mubounds.errors import MuInputError
+from mubounds.sampled import (certify_circle, circle_model, sampled_loop, sampled_stability_margin)
+
+from test_sampled_robust import _loop
+
+
+def _inv_sqrt_factor(x):
+    """x⁻¹ for the symmetric positive definite factors E, R of the model."""
+    w, v = np.linalg.eigh(x)
+    assert w.min() > 0
+    return (v / w) @ v.T
+
+
+def _residual_norm(mdl, L, delta):
+    """‖E⁻¹ (A_cl(δ) − A₀ − Σ δ̃_i U_i V_i) R⁻¹‖: at most 1 when the model covers A_cl(δ)."""
+    nr = mdl.n_real
+    u, v = mdl.b[:, :nr], mdl.c[:nr]
+    e, r = mdl.b[:, nr:], mdl.c[nr:]
+    # each kept direction i belongs to one parameter: recover δ̃ per direction from the SVD order
+    ks = np.concatenate([[k] * cnt for k, cnt in enumerate(_directions(mdl, L))]).astype(int)
+    dt = np.asarray(delta)[ks] / mdl.bound
+    res = L.matrix(delta) - mdl.a0 - (u * dt) @ v
+    return float(np.linalg.norm(_inv_sqrt_factor(e) @ res @ _inv_sqrt_factor(r), 2))
+
+
+def _directions(mdl, L):
+    """How many kept singular directions each parameter has (the model keeps them parameter by parameter)."""
+    h = np.full(L.n_params, mdl.bound)
+    model = L.model(np.zeros(L.n_params), h)
+    out = []
+    for k in range(L.n_params):
+        s = np.linalg.svd(model.coef[k] * h[k], compute_uv=False)
+        out.append(int(np.sum(s > 1e-6 * s[0])) if s[0] > 0 else 0)
+    assert sum(out) == mdl.n_real
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1, 4])
+def test_the_model_covers_the_loop_on_its_box(seed):
+    P, K, L = _loop(seed)
+    rng = np.random.default_rng(100 + seed)
+    for bound in (0.3, 1.0):
+        mdl = circle_model(L, bound)
+        worst = max(_residual_norm(mdl, L, bound * rng.uniform(-1, 1, L.n_params)) for _ in range(300))
+        corners = max(_residual_norm(mdl, L, bound * np.array(c)) for c in ([1, 1], [1, -1], [-1, 1], [-1, -1]))
+        assert max(worst, corners) <= 1.0
+        # the second-order part is really there: A_cl is not affine in δ, so the remainder is not zero
+        assert worst > 1e-6
+
+
+@pytest.mark.parametrize("seed", [0, 1, 4])
+def test_no_dense_sample_of_the_certified_box_is_unstable(seed):
+    P, K, L = _loop(seed)
+    boxes = sampled_stability_margin(L, alpha_max=6.0, method="boxes")
+    cert = certify_circle(L, boxes.upper)
+    assert cert.verify(L) and cert.bound > 0
+    # sound: 20 000 points and the corners of the certified box
+    rng = np.random.default_rng(seed)
+    pts = np.vstack([cert.bound * rng.uniform(-1, 1, (20000, 2)),
+                     cert.bound * np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]])])
+    lam = np.linalg.eigvals(np.stack([L.matrix(d) for d in pts]))
+    assert np.abs(lam).max() < 1.0
+    # and not vacuous: within a factor 1.5 of the destabilising δ on these loops (1.13–1.43 measured)
+    assert cert.bound >= boxes.upper / 1.5
+    assert cert.bound <= boxes.upper
+
+
+def test_a_repeated_block_is_covered_soundly():
+    rng = np.random.default_rng(7)
+    n = 3
+    while True:
+        A = rng.standard_normal((n, n))
+        A -= (np.linalg.eigvals(A).real.max() + 0.7) * np.eye(n)
+        B = np.hstack([0.4 * rng.standard_normal((n, 3)), rng.standard_normal((n, 1))])
+        C = np.vstack([0.4 * rng.standard_normal((3, n)), rng.standard_normal((1, n))])
+        D = np.zeros((4, 4))
+        D[3, :3] = 0.2 * rng.standard_normal(3)
+        P = control.ss(A, B, C, D)
+        K = control.ss([[0.4]], [[1.0]], [[-0.2]], [[-0.3]], dt=0.1)
+        L = sampled_loop(P, K, [2, 1])
+        if L.radius(np.zeros(2)) < 0.97:
+            break
+    res = sampled_stability_margin(L, alpha_max=8.0, method="circle")
+    assert res.method == "circle" and res.verify(L) and res.lower > 0
+    pts = res.lower * rng.uniform(-1, 1, (20000, 2))
+    lam = np.linalg.eigvals(np.stack([L.matrix(d) for d in pts]))
+    assert np.abs(lam).max() < 1.0
+
+
+def test_forged_or_mismatched_certificates_are_rejected():
+    P, K, L = _loop(0)
+    res = sampled_stability_margin(L, alpha_max=6.0, method="circle")
+    cert = res.circle
+    assert res.method == "circle" and res.verify(L)
+    assert not dataclasses.replace(res, lower=res.lower * 1.05).verify(L)          # beyond what μ̄ allows
+    assert not dataclasses.replace(cert, bound=cert.bound * 1.01).verify(L)
+    # the same peak certificate claimed for a smaller reference box: its model is not the stored system
+    assert not dataclasses.replace(cert, reference=cert.reference * 0.9, bound=cert.bound * 0.9).verify(L)
+    # a lower μ̄ than the covering proves
+    iv = cert.peak.intervals.copy()
+    iv[:, 2] *= 0.8
+    forged = dataclasses.replace(cert.peak, intervals=iv, upper=cert.peak.upper * 0.8)
+    assert not dataclasses.replace(cert, peak=forged, bound=cert.reference / max(1, forged.upper) / 1.01).verify(L)
+    # another loop (the controller's gain changed) does not inherit the certificate
+    K2 = control.ss(K.A, K.B, K.C, 1.3 * K.D, dt=K.dt)
+    L2 = sampled_loop(P, K2, 2)
+    assert not cert.verify(L2)
+
+
+def test_bad_input_is_refused():
+    P, K, L = _loop(0)
+    with pytest.raises(MuInputError, match="bound"):
+        circle_model(L, 0.0)
+    with pytest.raises(MuInputError, match="loop"):
+        circle_model("not a loop", 1.0)
+    Ld = sampled_loop(P, K, 2, computation_delay=0.03)
+    with pytest.raises(MuInputError, match="delay"):
+        circle_model(Ld, 1.0)
+    with pytest.raises(MuInputError, match="method"):
+        sampled_stability_margin(L, method="gershgorin")
+    with pytest.raises(MuInputError, match="delay"):
+        sampled_stability_margin(Ld, method="circle")
