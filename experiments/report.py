@@ -410,8 +410,11 @@ def _flies(doc: Doc, sd: dict) -> None:
           "delays by 25 ms and sampling folds everything above 62.8 rad/s. Here each stored controller runs as its "
           "Tustin emulation at 20 Hz on olsim with the all-pass and the hold (the guide's own simulation loop), and "
           "the nine aero parameters range over the box. α* is the largest box scale for which every δ gives a "
-          "stable 20 Hz loop: its lower end is certified for every δ of the box (branch and bound on first-order "
-          "models with certified remainders), its upper end is a destabilising δ whose loop was checked. ζ is the "
+          "stable 20 Hz loop: its lower end is certified for every δ of the box by one μ test on the unit circle "
+          "(the one-period matrix as an LFT in δ: its first-order part exact, its second-order remainder a full "
+          "block on the parameter channel, bounded through Gramians; μ̄ = m at the box of the upper end proves "
+          "the box scaled by 1/m), or by branch and bound on boxes where that proves more; its upper end is a "
+          "destabilising δ whose loop was checked. ζ is the "
           "least damping of the modes above 1 rad/s over the box, found (checked δ) and certified where proved. "
           "The no_delay case is a loop without the digital implementation's delay, analysed with the hold "
           "only as it would fly.")
@@ -427,8 +430,10 @@ def _flies(doc: Doc, sd: dict) -> None:
               "damping above 1 rad/s over the box (found, certified), elevon margins nominal and at the least-damped "
               "δ, multiloop disk gain margin nominal.",
               ["case", "controller", "α*", "ζ found", "ζ cert.", "elevon GM/PM", "at worst δ", "disk GM"], rows,
-              note=f"Certificates spent at most {sd.get('node_budget')} boxes each; “–” no certificate.")
+              note=f"α* lower ends by the unit-circle μ test or by branch and bound (at most {sd.get('node_budget')} "
+                   "boxes); “–” no certificate.")
     ok = [q for q in pairs if q["alpha_lower"] >= FLIES_ALPHA and (q["zeta_certified"] or -1) >= FLIES_ZETA]
+    stable = [q for q in pairs if q not in ok and q["alpha_lower"] >= FLIES_ALPHA]
     fail = [q for q in pairs if q["alpha_upper"] is not None and q["alpha_upper"] < FLIES_ALPHA]
     weak = [q for q in pairs if q not in ok and q not in fail and q["zeta_found"] < FLIES_ZETA]
     best_lower = max((q["alpha_lower"] for q in pairs), default=0.0)
@@ -436,9 +441,16 @@ def _flies(doc: Doc, sd: dict) -> None:
     if ok:
         pts.append("Certified robustly stable over the whole box with ζ ≥ 0.05 at 20 Hz: "
                    + ", ".join(f"{q['controller']} ({q['case']})" for q in ok) + ".")
-    else:
+    if stable:
+        pts.append("Certified robustly stable over the whole aero box at 20 Hz (every δ of the box, not samples), "
+                   "damping not certified over it: "
+                   + ", ".join(f"{q['controller']} ({q['case']}, α* ∈ [{_g(q['alpha_lower'], 4)}, "
+                               f"{_g(q['alpha_upper'], 4)}], ζ found {q['zeta_found']:.3f})" for q in stable)
+                   + ". Without a damping certificate the rule of this report (certified over the box, ζ ≥ 0.05) "
+                   "recommends none of them yet.")
+    if not ok and not stable:
         pts.append(f"No stored controller's 20 Hz loop is certified robustly stable over the whole aero box: the "
-                   f"certificate proves boxes up to α = {best_lower:.3g} of it and no further within its budget. "
+                   f"certificates prove boxes up to α = {best_lower:.3g} of it. "
                    "By the rule of this report (certified over the box, ζ ≥ 0.05) none can be recommended for "
                    "flight yet; the verdicts below are on found δ only.")
     if fail:
@@ -448,7 +460,7 @@ def _flies(doc: Doc, sd: dict) -> None:
     if weak:
         pts.append("Lightly damped at 20 Hz (ζ < 0.05 at a checked δ): "
                    + ", ".join(f"{q['controller']} on {q['case']} (ζ = {q['zeta_found']:.3f})" for q in weak) + ".")
-    rest = [q for q in pairs if q not in ok and q not in fail and q not in weak]
+    rest = [q for q in pairs if q not in ok and q not in stable and q not in fail and q not in weak]
     if rest:
         pts.append("Not contradicted by any δ found (stable to α ≥ 1, ζ ≥ 0.05 at the worst δ found), not "
                    "certified: " + ", ".join(f"{q['controller']} ({q['case']}, α* ≤ {_g(q['alpha_upper'], 4)}, "

@@ -1,7 +1,8 @@
 r"""The loop that flies: the stored controllers' 20 Hz sampled-data loops over the aero box, every case.
 
 For each (case, controller): the robust-stability margin bracket ``lower ≤ α* ≤ upper`` (``upper`` with its
-destabilising δ, checked; ``lower`` certified for every δ of its box), the least damping of the modes above
+destabilising δ, checked; ``lower`` certified for every δ of its box: the unit-circle μ test of
+:func:`mubounds.sampled.certify_circle`, or the branch and bound where that is tighter), the least damping of the modes above
 1 rad/s over the box (found, with its δ; certified lower bound), for the default discretisation (Tustin) and
 the guide's reading (olsim with its all-pass, plus the hold); then, in one table, the found worst damping and
 radius for every discretisation and both readings. ``python -m experiments.sampled_data --out results``
@@ -80,6 +81,8 @@ def analyse_pair(controller: str, case: str, *, node_budget: int = NODE_BUDGET) 
             "controller": controller, "case": case, "discretisation": DEFAULT_DISCRETISATION,
             "reading": "guide",
             "alpha_lower": margin.lower, "alpha_upper": _num(margin.upper), "alpha_status": margin.status,
+            "alpha_method": margin.method,
+            "alpha_mu_bar": None if margin.circle is None else _num(margin.circle.peak.upper),
             "destabilising_delta": None if margin.delta is None else margin.delta.tolist(),
             "destabilising_radius": _num(margin.radius),
             "zeta_certified": _num(damp.certified), "zeta_found": damp.found, "zeta_delta": damp.delta.tolist(),
@@ -108,16 +111,17 @@ def _gp(p: dict, where: str) -> str:
 
 def _markdown(pairs: list[dict], table: list[dict]) -> str:
     out = ["# The 20 Hz loop (Tustin controller, olsim with its all-pass, plus the hold)", "",
-           "| case | controller | α* bracket | status | ζ certified | ζ found | status | elevon GM / PM, nominal |"
-           " elevon GM / PM at least-damped δ | multiloop disk GM | s |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+           "| case | controller | α* bracket | status | by | ζ certified | ζ found | status | elevon GM / PM, nominal |"
+           " elevon GM / PM at least-damped δ | multiloop disk GM | s (α*) | s (ζ) |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in pairs:
         up = "∞" if p["alpha_upper"] is None else f"{p['alpha_upper']:.4g}"
         zc = "—" if p["zeta_certified"] is None else f"{p['zeta_certified']:.4g}"
-        out.append(f"| {p['case']} | {p['controller']} | [{p['alpha_lower']:.3g}, {up}] | {p['alpha_status']} | "
-                   f"{zc} | {p['zeta_found']:.4g} | {p['zeta_status']} | {_gp(p, 'nominal')} | "
-                   f"{_gp(p, 'least_damped')} | {_fmt(p['margins']['nominal']['20Hz']['multiloop_disk_gm_db'])} dB | "
-                   f"{p['seconds_margin'] + p['seconds_damping']:.1f} |")
+        out.append(f"| {p['case']} | {p['controller']} | [{p['alpha_lower']:.4g}, {up}] | {p['alpha_status']} | "
+                   f"{p.get('alpha_method', 'boxes')} | {zc} | {p['zeta_found']:.4g} | {p['zeta_status']} | "
+                   f"{_gp(p, 'nominal')} | {_gp(p, 'least_damped')} | "
+                   f"{_fmt(p['margins']['nominal']['20Hz']['multiloop_disk_gm_db'])} dB | "
+                   f"{p['seconds_margin']:.1f} | {p['seconds_damping']:.1f} |")
     out += ["", "# Found worst cases for every discretisation and reading (checked points, not certificates)", "",
             "| case | controller | discretisation | reading | ρ nominal | ρ worst | ζ worst |", "|---|---|---|---|---|---|---|"]
     for r in table:
