@@ -30,6 +30,7 @@ LOWER_TESTS = ("tests/test_lower.py", "tests/test_lower_soundness.py", "tests/te
 AXIS_TESTS = ("tests/test_axis.py", "tests/test_axis_forgery.py", "tests/test_axis_limits.py", "tests/test_discrete_mu.py")
 BNB_TESTS = ("tests/test_bnb.py", "tests/test_bnb_soundness.py", "tests/test_references.py")
 SAMPLED_TESTS = ("tests/test_sampled_data.py", "tests/test_sampled_robust.py")
+CIRCLE_TESTS = ("tests/test_sampled_circle.py",)
 
 
 @dataclass(frozen=True)
@@ -186,6 +187,22 @@ MUTANTS = (
     Mutant("sampled-remainder-dropped", "mubounds/sampled/_enclosure.py",
            "couplings = [a_off + model.remainder + slack]", "couplings = [a_off + slack]",
            SAMPLED_TESTS, "the Taylor remainder left out of the discs"),
+    Mutant("circle-remainder-dropped", "mubounds/sampled/_circle.py",
+           "gram = 2.0 * kappa ** 2 * (1 + mp) * (", "gram = 0.0 * kappa ** 2 * (1 + mp) * (",
+           CIRCLE_TESTS, "the exponential's second-order remainder left out of the circle model"),
+    Mutant("circle-product-dropped", "mubounds/sampled/_circle.py",
+           "gram = gram + 2.0 * mp * sum(", "gram = gram + 0.0 * mp * sum(",
+           CIRCLE_TESTS, "the product of the first-order terms left out of the circle model"),
+    Mutant("circle-peak-unchecked", "mubounds/sampled/_circle.py",
+           "why = self.peak.failure(sys=mdl.system, blk=[list(b) for b in mdl.blk])", 'why = ""',
+           CIRCLE_TESTS, "verify() does not re-check the whole-circle certificate against the rebuilt model"),
+    Mutant("circle-bound-unchecked", "mubounds/sampled/_circle.py",
+           "if self.bound > allowed * (1 + 1e-15):", "if False:",
+           CIRCLE_TESTS, "a certified box larger than reference/μ̄ accepted"),
+    Mutant("circle-no-max-one", "mubounds/sampled/_circle.py",
+           "bound = float(reference) / (max(1.0, peak.upper) * (1 + CERTIFY_ROOM))",
+           "bound = float(reference) / (peak.upper * (1 + CERTIFY_ROOM))",
+           CIRCLE_TESTS, "μ̄ < 1 extrapolated beyond the model's box (the remainder grows faster than α)"),
     Mutant("sampled-destabilising-check", "mubounds/sampled/__init__.py",
            'if not (_point_value(loop, self.delta, "stability", 0.0) >= 1.0',
            'if not (_point_value(loop, self.delta, "stability", 0.0) >= 0.0',
@@ -194,8 +211,14 @@ MUTANTS = (
 
 
 def _copy_tree(dst: Path) -> None:
-    ignore = shutil.ignore_patterns(".git", ".venv", "results*", "__pycache__", "*.pyc", ".pytest_cache",
-                                    ".hypothesis", "build", "*.egg-info")
+    common = shutil.ignore_patterns(".git", ".venv", "__pycache__", "*.pyc", ".pytest_cache", ".hypothesis",
+                                    "build", "*.egg-info")
+
+    def ignore(where, names):
+        # the study's output folders at the top only: mubounds/results.py is code and must be copied
+        top = shutil.ignore_patterns("results*")(where, names) if Path(where) == ROOT else set()
+        return set(common(where, names)) | set(top)
+
     shutil.copytree(ROOT, dst, ignore=ignore, dirs_exist_ok=True)
 
 
@@ -213,10 +236,18 @@ def _pytest(tree: Path, tests, timeout: float) -> tuple[int, float]:
 
 
 def _imports_copy(tree: Path) -> bool:
+    """Every source file is in the copy, and the copy's modules are the ones imported (an editable install's
+    finder would otherwise serve a file missing from the copy from the working tree)."""
+    for pkg in ("mubounds", "shuttle", "experiments", "tests", "benchmarks"):
+        missing = [p for p in (ROOT / pkg).rglob("*.py") if not (tree / p.relative_to(ROOT)).is_file()]
+        if missing:
+            print(f"not copied: {[str(p.relative_to(ROOT)) for p in missing]}", flush=True)
+            return False
     env = dict(os.environ, PYTHONPATH=str(tree))
-    out = subprocess.run([sys.executable, "-c", "import mubounds; print(mubounds.__file__)"], cwd=tree, env=env,
-                         capture_output=True, text=True).stdout.strip()
-    return out.startswith(str(tree))
+    code = "import mubounds, mubounds.results as r; print(mubounds.__file__); print(r.__file__)"
+    out = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True).stdout
+    lines = out.split()
+    return len(lines) == 2 and all(x.startswith(str(tree)) for x in lines)
 
 
 def run(mutants, *, full: bool = False, timeout: float = 900.0) -> dict:

@@ -67,7 +67,7 @@ def analyse_pair(controller: str, case: str, *, node_budget: int = NODE_BUDGET) 
     step at the least-damped δ of one (controller, case), default implementation."""
     loop = implemented_loop(load_controller(controller), case)
     t0 = time.perf_counter()
-    margin = sampled_stability_margin(loop, max_nodes=node_budget)
+    margin = sampled_stability_margin(loop, max_nodes=node_budget, target=1.0)   # 1: the whole aero box
     t1 = time.perf_counter()
     damp = sampled_damping(loop, 1.0, omega_min=OMEGA_MIN, max_nodes=node_budget)
     t2 = time.perf_counter()

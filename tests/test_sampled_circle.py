@@ -130,3 +130,25 @@ def test_bad_input_is_refused():
         sampled_stability_margin(L, method="gershgorin")
     with pytest.raises(MuInputError, match="delay"):
         sampled_stability_margin(Ld, method="circle")
+
+
+def test_a_box_inside_the_margin_is_certified_as_itself_and_no_further():
+    """μ̄ < 1 on a small box proves that box, not more: the remainder grows faster than the box."""
+    P, K, L = _loop(0)
+    cert = certify_circle(L, 0.2)
+    assert cert.peak.upper < 1.0 and cert.verify(L)
+    assert cert.bound == pytest.approx(0.2 / (1 + 1e-6), rel=1e-12)
+    assert not dataclasses.replace(cert, bound=0.2 / cert.peak.upper).verify(L)
+
+
+def test_a_target_inside_the_bracket_gets_the_finer_covering_and_stays_sound():
+    P, K, L = _loop(4)
+    plain = sampled_stability_margin(L, alpha_max=6.0, method="circle")
+    target = 0.5 * (plain.lower + plain.upper)
+    res = sampled_stability_margin(L, alpha_max=6.0, method="circle", target=target)
+    assert res.verify(L) and res.lower >= plain.lower and res.upper == plain.upper
+    rng = np.random.default_rng(3)
+    lam = np.linalg.eigvals(np.stack([L.matrix(d) for d in res.lower * rng.uniform(-1, 1, (20000, 2))]))
+    assert np.abs(lam).max() < 1.0
+    with pytest.raises(MuInputError, match="target"):
+        sampled_stability_margin(L, target=-1.0)

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import MuInputError
-from ._circle import CircleCertificate, CircleModel, certify_circle, circle_model
+from ._circle import CERTIFY_ROOM, CircleCertificate, CircleModel, certify_circle, circle_model
 from ._enclosure import damping_room, eigen_model, enclose
 from ._loop import SampledLoop, sampled_loop
 from ._search import mode_damping, worst_damping, worst_radius
@@ -204,7 +204,7 @@ MARGIN_METHODS = ("auto", "circle", "boxes")
 
 def sampled_stability_margin(loop: SampledLoop, *, rtol: float = 0.01, alpha_max: float = 4.0,
                              max_nodes: int = 4000, method: str = "auto",
-                             time_limit: float | None = None) -> StabilityMargin:
+                             time_limit: float | None = None, target: float | None = None) -> StabilityMargin:
     r"""The bracket ``lower ≤ α* ≤ upper`` on the sampled-data robust-stability margin
     ``α* = sup{α : ρ(A_cl(δ)) < 1 for every |δ_k| ≤ α}``.
 
@@ -216,9 +216,14 @@ def sampled_stability_margin(loop: SampledLoop, *, rtol: float = 0.01, alpha_max
     halved while the certificate fails (``max_nodes`` boxes in all, a sixteenth at most per attempt), never
     below what the circle proved; method "auto" (default): the circle when the loop has no computation delay,
     then the boxes if the bracket is still wider than ``rtol`` (the better lower end is kept, with the
-    certificate that proves it). ``status`` says whether the bracket is within ``rtol``."""
+    certificate that proves it). ``target``: a box scale that matters to the caller (1: the whole box); when the
+    bracket straddles it, the circle runs once more on that box with a finer covering (eps 0.02, point LMIs to
+    rtol 1e-3; about 1.5× the time), which proves it when μ̄ ≤ 1 there. ``status`` says whether the bracket is
+    within ``rtol``."""
     if method not in MARGIN_METHODS:
         raise MuInputError(f"method must be one of {MARGIN_METHODS}, got {method!r}")
+    if target is not None and not (isinstance(target, (int, float)) and math.isfinite(target) and target > 0):
+        raise MuInputError(f"target must be a finite box scale > 0 or None, got {target!r}")
     if method == "circle" and loop.delay != 0.0:
         raise MuInputError(f"method 'circle' covers loops without computation delay; this one has {loop.delay:g} s")
     t0 = time.perf_counter()
@@ -245,7 +250,12 @@ def sampled_stability_margin(loop: SampledLoop, *, rtol: float = 0.01, alpha_max
         floor = min(circ.bound, upper)
         if circ.bound == 0.0:
             log.warning("sampled stability margin: the circle certificate failed (%s); the boxes run", circ.status)
-        elif method == "circle" or (math.isfinite(upper) and upper <= (1 + rtol) * floor * (1 + 1e-12)):
+        if target is not None and floor < target < upper:
+            fine = certify_circle(loop, target * (1 + 2 * CERTIFY_ROOM), eps=0.02, upper_options={"rtol": 1e-3},
+                                  time_limit=time_limit)
+            if fine.bound > floor:
+                circ, floor = fine, min(fine.bound, upper)
+        if floor > 0.0 and (method == "circle" or (math.isfinite(upper) and upper <= (1 + rtol) * floor * (1 + 1e-12))):
             budget = 0
     trial = upper / (1 + rtol) if math.isfinite(upper) else float(alpha_max)
     cert, left = None, budget
