@@ -37,6 +37,11 @@ _TIE = 1e-12
 
 
 
+def _same_response(a: np.ndarray, b: np.ndarray) -> bool:
+    """``b`` is the recomputed response ``a`` up to the rounding of two evaluations (relative 1e-9)."""
+    return bool(np.allclose(a, b, rtol=1e-9, atol=1e-12 * max(1.0, float(np.abs(a).max()))))
+
+
 @dataclass(frozen=True)
 class SweepResult:
     """Bounds per frequency and the peak. ``upper``/``lower`` are arrays over ``omega``; ``peak`` is the
@@ -100,10 +105,10 @@ class SweepResult:
             got = frequency_response(sys, grid)[np.searchsorted(grid, at)]
             mats = [p.matrix for p in ups] + [pk.matrix] + ([pl.matrix] if los else [])
             for k, (a, b) in enumerate(zip(got, mats)):
-                if not np.allclose(a, b, rtol=1e-9, atol=1e-12 * max(1.0, float(np.abs(a).max()))):
+                if not _same_response(a, b):
                     return f"the certificate at ω = {at[k]:.6g} is not of this system's M"
             for a, p in zip(got, los):
-                if not np.allclose(a, p.matrix, rtol=1e-9, atol=1e-12 * max(1.0, float(np.abs(a).max()))):
+                if not _same_response(a, p.matrix):
                     return "a lower bound's witness is not of this system's M"
         if self.certificate is not None:
             if not (self.certificate.verify(sys=sys) if sys is not None else self.certificate.verify()):

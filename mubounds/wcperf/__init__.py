@@ -49,7 +49,7 @@ from ..errors import MuInputError, MuTypeError
 from ..frequency import bilinear_to_continuous, check_stable, frequency_response, sampling_period, state_space_data
 from ..validation import check_frequencies, check_positive_float, check_positive_int
 from ._bnb import GainBnb, GainLeaf, Status, gain_bnb, leaf_matrix
-from ._gain import certified_gain, stacked_gains
+from ._gain import certified_gain, nominal_gains, scale_rows, stacked_gains
 from ._perturbed import Achieved, StateSpace, perturbed_gains, worst_delta
 from ._stability import RobustStability, robust_stability
 
@@ -125,15 +125,13 @@ class WorstCasePerformance:
         if G is None or self.deltas is None or len(self.deltas) != al.size:
             return "the result carries no response or no achieving δ per α"
         V = np.full((al.size, G.shape[0]), np.inf)
-        nominal = np.linalg.norm(G[:, n:, n:], 2, axis=(1, 2))
+        nominal = nominal_gains(G, n)
         for j, a in enumerate(al):
             if a == 0:
                 V[j] = nominal * (1 + 1e-12)
                 continue
-            S = np.ones(G.shape[1])
-            S[:n] = a
             for k, (d, g) in self.grid_certificates.get(j, {}).items():
-                V[j, k] = certified_gain(S[:, None] * G[k], n, 1.0, d, g)
+                V[j, k] = certified_gain(scale_rows(G[k], n, a), n, 1.0, d, g)
             res = self.tightened.get(float(a))
             if res is not None:
                 V[j] = np.minimum(V[j], res.upper_grid)
@@ -255,7 +253,7 @@ def worst_case_performance(sys, n_unc: int, omega, alphas=None, *, seed_deltas=N
     ss = StateSpace(*state_space_data(bilinear_to_continuous(sys) if T else sys), n)
     rs = robust_stability(sys, n)          # the whole-axis proof every finite bound at α > 0 needs
     na = alphas.size
-    nominal = np.linalg.norm(G[:, n:, n:], 2, axis=(1, 2))
+    nominal = nominal_gains(G, n)
     found: list[Achieved | None] = [None] * na
     stop = na
     for j, a in enumerate(alphas):

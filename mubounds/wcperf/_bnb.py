@@ -33,7 +33,7 @@ from ..bnb._result import _follow, _tiles
 from ..bnb._sensitivity import branch_index, sensitivities
 from ..structure import as_structure
 from ..upper import mu_upper
-from ._gain import certified_gain, perf_structure, scalings_from_mu
+from ._gain import certified_gain, perf_structure, scale_rows, scalings_from_mu
 from ._perturbed import Achieved, StateSpace, best_stable, perturbed_gains
 
 __all__ = ["Status", "GainLeaf", "GainBnb", "leaf_matrix", "gain_bnb"]
@@ -110,9 +110,7 @@ def leaf_matrix(M: np.ndarray, n: int, box: Box) -> np.ndarray | None:
     A = np.eye(M.shape[0]) - M @ center_delta(s, box)
     if not np.isfinite(np.linalg.cond(A)) or np.linalg.cond(A) > 1e12:
         return None
-    rows = np.ones(M.shape[0])
-    rows[:n] = box.radius
-    return rows[:, None] * np.linalg.solve(A, M)
+    return scale_rows(np.linalg.solve(A, M), n, box.radius)
 
 
 @dataclass(order=True)

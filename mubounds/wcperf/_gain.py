@@ -23,7 +23,20 @@ import numpy as np
 
 from ..upper import mu_upper
 
-__all__ = ["perf_structure", "certified_gain", "scalings_from_mu", "stacked_gains"]
+__all__ = ["perf_structure", "certified_gain", "scalings_from_mu", "stacked_gains", "nominal_gains", "scale_rows"]
+
+
+def nominal_gains(G: np.ndarray, n: int) -> np.ndarray:
+    """``σ̄(G_k[n:, n:])`` per frequency: the performance channel with every δ = 0 (exact, no scaling)."""
+    return np.linalg.norm(G[:, n:, n:], 2, axis=(1, 2))
+
+
+def scale_rows(M: np.ndarray, n: int, alpha) -> np.ndarray:
+    """``diag(αI_n, I) M`` for one matrix or a stack (rows of the uncertainty channel times α): the leaf form
+    in which a box of radius α becomes the unit box."""
+    rows = np.ones(M.shape[-2])
+    rows[:n] = alpha
+    return rows[:, None] * M
 
 
 def perf_structure(M: np.ndarray, n: int) -> list:
