@@ -415,7 +415,10 @@ def _flies(doc: Doc, sd: dict) -> None:
           "block on the parameter channel, bounded through Gramians; μ̄ = m at the box of the upper end proves "
           "the box scaled by 1/m), or by branch and bound on boxes where that proves more; its upper end is a "
           "destabilising δ whose loop was checked. ζ is the "
-          "least damping of the modes above 1 rad/s over the box, found (checked δ) and certified where proved. "
+          "least damping of the modes above 1 rad/s over the box, found (checked δ) and certified where proved: "
+          "the same LFT's μ bound on the boundary arcs of a union of two disks (one about z = 1 for the slow "
+          "modes, one inside the unit disk for the others) keeps every eigenvalue of every δ inside it, and "
+          "the certified ζ is the least damping of that region's points above 1 rad/s. "
           "The no_delay case is a loop without the digital implementation's delay, analysed with the hold "
           "only as it would fly.")
     rows = []
@@ -439,15 +442,18 @@ def _flies(doc: Doc, sd: dict) -> None:
     best_lower = max((q["alpha_lower"] for q in pairs), default=0.0)
     pts = []
     if ok:
-        pts.append("Certified robustly stable over the whole box with ζ ≥ 0.05 at 20 Hz: "
-                   + ", ".join(f"{q['controller']} ({q['case']})" for q in ok) + ".")
+        pts.append("Certified robustly stable over the whole box with ζ ≥ 0.05 at 20 Hz (every δ of the box): "
+                   + ", ".join(f"{q['controller']} ({q['case']}, α* ≥ {_g(q['alpha_lower'], 4)}, "
+                               f"ζ ≥ {q['zeta_certified']:.3f}, found {q['zeta_found']:.3f})" for q in ok)
+                   + ". By the rule of this report these can be recommended for flight.")
     if stable:
         pts.append("Certified robustly stable over the whole aero box at 20 Hz (every δ of the box, not samples), "
-                   "damping not certified over it: "
+                   "damping not certified to 0.05 over it: "
                    + ", ".join(f"{q['controller']} ({q['case']}, α* ∈ [{_g(q['alpha_lower'], 4)}, "
-                               f"{_g(q['alpha_upper'], 4)}], ζ found {q['zeta_found']:.3f})" for q in stable)
-                   + ". Without a damping certificate the rule of this report (certified over the box, ζ ≥ 0.05) "
-                   "recommends none of them yet.")
+                               f"{_g(q['alpha_upper'], 4)}], ζ certified "
+                               + ("none" if q["zeta_certified"] is None else f"≥ {q['zeta_certified']:.3f}")
+                               + f", found {q['zeta_found']:.3f})" for q in stable)
+                   + ". The rule of this report (certified over the box, ζ ≥ 0.05) does not recommend these.")
     if not ok and not stable:
         pts.append(f"No stored controller's 20 Hz loop is certified robustly stable over the whole aero box: the "
                    f"certificates prove boxes up to α = {best_lower:.3g} of it. "

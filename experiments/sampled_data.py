@@ -3,7 +3,8 @@ r"""The loop that flies: the stored controllers' 20 Hz sampled-data loops over t
 For each (case, controller): the robust-stability margin bracket ``lower ≤ α* ≤ upper`` (``upper`` with its
 destabilising δ, checked; ``lower`` certified for every δ of its box: the unit-circle μ test of
 :func:`mubounds.sampled.certify_circle`, or the branch and bound where that is tighter), the least damping of the modes above
-1 rad/s over the box (found, with its δ; certified lower bound), for the default discretisation (Tustin) and
+1 rad/s over the box (found, with its δ; certified lower bound: the eigenvalues kept in a union of two disks,
+:func:`mubounds.sampled.certify_damping_region`, or the boxes where that proves more), for the default discretisation (Tustin) and
 the guide's reading (olsim with its all-pass, plus the hold); then, in one table, the found worst damping and
 radius for every discretisation and both readings. ``python -m experiments.sampled_data --out results``
 writes ``sampled_data.json`` and ``sampled_data.md``.
@@ -86,7 +87,7 @@ def analyse_pair(controller: str, case: str, *, node_budget: int = NODE_BUDGET) 
             "destabilising_delta": None if margin.delta is None else margin.delta.tolist(),
             "destabilising_radius": _num(margin.radius),
             "zeta_certified": _num(damp.certified), "zeta_found": damp.found, "zeta_delta": damp.delta.tolist(),
-            "zeta_status": damp.status, "seconds_margin": t1 - t0, "seconds_damping": t2 - t1}
+            "zeta_status": damp.status, "zeta_method": damp.method, "seconds_margin": t1 - t0, "seconds_damping": t2 - t1}
 
 
 def falsify(controller: str, case: str, discretisation: str, reading: str) -> dict:

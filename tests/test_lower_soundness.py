@@ -187,3 +187,19 @@ def test_mu_bnb_reports_zero_with_no_gap_when_mu_is_zero(M, blk):
         # a ZERO claim still needs its certificate: with the root bound raised it no longer verifies
         raised = dataclasses.replace(r, root=dataclasses.replace(r.root, value=1.0))
         assert not raised.verify().ok
+
+
+def test_an_unstructured_singular_witness_is_refused_whatever_its_norms():
+    """Δ = v₁u₁ᴴ/σ₁ (M = UΣVᴴ) makes I − ΔM singular with σ̄(Δ) = 1/σ̄(M) and its diagonal blocks of norm
+    ≤ 1/σ̄(M): every test but the structure's passes, and value = σ̄(M) would be above μ. Refused."""
+    rng = np.random.default_rng(11)
+    M = rng.standard_normal((4, 4)) + 1j * rng.standard_normal((4, 4))
+    s = as_structure([[1, 1], [1, 1], [2, 2]])
+    u, sv, vh = np.linalg.svd(M)
+    delta = np.outer(vh[0].conj(), u[:, 0].conj()) / sv[0]
+    assert np.linalg.svd(np.eye(4) - delta @ M, compute_uv=False)[-1] < 1e-12    # singular: the forgery is good
+    assert sv[0] > mu_upper(M, s).value * 1.01                                      # and its value is above μ
+    assert not check_lower_bound(M, s, delta, float(sv[0])).ok
+    good = mu_lower(M, s)
+    assert good.verify()
+    assert not dataclasses.replace(good, delta=delta, value=float(sv[0])).verify()

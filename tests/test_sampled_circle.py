@@ -152,3 +152,43 @@ def test_a_target_inside_the_bracket_gets_the_finer_covering_and_stays_sound():
     assert np.abs(lam).max() < 1.0
     with pytest.raises(MuInputError, match="target"):
         sampled_stability_margin(L, target=-1.0)
+
+
+# --- robust damping: the eigenvalues kept in a union of two disks (mubounds.sampled._region) ---
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_no_dense_sample_of_the_damping_box_is_below_the_certified_damping(seed):
+    from mubounds.sampled import certify_damping_region, mode_damping, worst_damping
+
+    P, K, L = _loop(seed)
+    cert = certify_damping_region(L, 1.0, 0.5)
+    assert cert.verify(L) and cert.bound > 0 and cert.zeta > 0
+    rng = np.random.default_rng(50 + seed)
+    pts = np.vstack([cert.bound * rng.uniform(-1, 1, (20000, 2)),
+                     cert.bound * np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]])])
+    lam = np.linalg.eigvals(np.stack([L.matrix(d) for d in pts]))
+    assert mode_damping(lam.ravel(), L.period, 0.5).min() >= cert.zeta
+    # and every eigenvalue stayed in the region, as the argument says
+    assert cert.region.contains(lam.ravel())
+    _, found = worst_damping(L, cert.bound, 0.5)
+    assert cert.zeta <= found
+
+
+def test_sampled_damping_by_region_verifies_and_forgeries_are_rejected():
+    from mubounds.sampled import DampingRegion, sampled_damping
+
+    P, K, L = _loop(1)
+    res = sampled_damping(L, 1.0, omega_min=0.5, method="region")
+    assert res.method == "region" and res.verify(L) and res.certified == res.region.zeta
+    cert = res.region
+    assert not dataclasses.replace(res, certified=res.certified + 0.01).verify(L)
+    assert not cert.__class__.verify(dataclasses.replace(cert, zeta=cert.zeta * 1.05), L)
+    assert not dataclasses.replace(cert, bound=cert.bound * 1.5).verify(L)
+    (co, ro), (ci, ri) = cert.region.outer, cert.region.inner
+    moved = DampingRegion((co, ro * 1.01), (ci, ri))                 # another region, the same arc certificates
+    assert not dataclasses.replace(cert, region=moved).verify(L)
+    assert not dataclasses.replace(cert, peaks=cert.peaks[::-1]).verify(L)
+    K2 = control.ss(K.A, K.B, K.C, 1.3 * K.D, dt=K.dt)
+    assert not cert.verify(sampled_loop(P, K2, 2))
+    with pytest.raises(MuInputError, match="method"):
+        sampled_damping(L, 1.0, method="disks")

@@ -29,11 +29,13 @@ import numpy as np
 from ..errors import MuInputError
 from ._circle import CERTIFY_ROOM, CircleCertificate, CircleModel, certify_circle, circle_model
 from ._enclosure import damping_room, eigen_model, enclose
+from ._region import DampingRegion, RegionCertificate, certify_damping_region, choose_region
 from ._loop import SampledLoop, sampled_loop
 from ._search import mode_damping, worst_damping, worst_radius
 
 __all__ = ["SampledLoop", "sampled_loop", "BoxCertificate", "StabilityMargin", "DampingBound",
            "CircleModel", "CircleCertificate", "circle_model", "certify_circle", "MARGIN_METHODS",
+           "DampingRegion", "RegionCertificate", "certify_damping_region", "choose_region",
            "certify_box", "sampled_stability_margin", "sampled_damping", "mode_damping", "worst_radius",
            "worst_damping"]
 
@@ -296,9 +298,12 @@ class DampingBound:
     status: str
     certificate: BoxCertificate | None = field(repr=False, default=None)
     elapsed: float = 0.0
+    region: RegionCertificate | None = field(repr=False, default=None)
+    method: str = "boxes"
 
     def verify(self, loop: SampledLoop) -> bool:
-        """Re-check the found damping at ``delta`` and the certificate's leaves."""
+        """Re-check the found damping at ``delta`` and the certificate that proves ``certified`` (the region's
+        arcs, or the leaves)."""
         found = _point_value(loop, self.delta, "damping", self.omega_min)
         if abs(found - self.found) > 1e-9 or np.max(np.abs(self.delta)) > self.bound * (1 + 1e-12):
             return False
@@ -306,29 +311,57 @@ class DampingBound:
             return False
         if not math.isfinite(self.certified):
             return True
+        r = self.region
+        if r is not None and r.bound >= self.bound and r.zeta >= self.certified and r.omega_min <= self.omega_min:
+            return r.verify(loop)
         c = self.certificate
         return c is not None and c.proved and c.target >= self.certified and c.bound >= self.bound \
             and _leaves_prove(loop, c)
 
 
 def sampled_damping(loop: SampledLoop, bound: float = 1.0, *, omega_min: float = 1.0, rtol: float = 0.1,
-                    atol: float = 0.005, max_nodes: int = 4000) -> DampingBound:
+                    atol: float = 0.005, max_nodes: int = 4000, method: str = "auto",
+                    time_limit: float | None = None) -> DampingBound:
     r"""``ζ_cert ≤ min_δ min_modes ζ ≤ ζ_found`` over ``|δ_k| ≤ bound``, modes of natural frequency
     ``|s| ≥ omega_min`` (``s = ln z / T``, principal branch).
 
     ``ζ_found``: worst damping found (corners, then descent), checked exactly. ``ζ_cert``: the largest target
     ``ζ_found − tol`` (tol ``max(rtol·|ζ_found|, atol)``, then doubled while it fails) that
-    :func:`certify_box` proves with kind "damping" (``max_nodes`` boxes in all)."""
+    :func:`certify_box` proves with kind "damping" (``max_nodes`` boxes in all); method "region" (and "auto",
+    for loops without computation delay, first): :func:`certify_damping_region` on the whole box, the
+    eigenvalues kept in a union of two disks (``time_limit`` seconds per arc), then the boxes (method "auto")
+    only if that left the bracket wider than the tolerance; the better certified value is kept."""
     if not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound >= 0):
         raise MuInputError(f"bound must be a finite number ≥ 0, got {bound!r}")
+    if method not in MARGIN_METHODS and method != "region":
+        raise MuInputError(f"method must be one of ('auto', 'region', 'boxes'), got {method!r}")
+    if method == "region" and loop.delay != 0.0:
+        raise MuInputError(f"method 'region' covers loops without computation delay; this one has {loop.delay:g} s")
     t0 = time.perf_counter()
     delta, found = worst_damping(loop, float(bound), omega_min)
     found = _point_value(loop, delta, "damping", omega_min)
     tol = max(rtol * abs(found), atol)
     cert, certified, left = None, -math.inf, max_nodes
+    region = None
+    if method in ("auto", "region") and loop.delay == 0.0 and bound > 0:
+        region = certify_damping_region(loop, float(bound) * (1 + 2 * CERTIFY_ROOM), omega_min, time_limit=time_limit)
+        if region.bound >= bound and region.zeta > found:
+            # a lower bound above a checked value: the certificate is false, whatever produced it
+            log.error("sampled damping: the region certifies ζ ≥ %.6g but δ = %s has ζ = %.6g; discarded",
+                      region.zeta, delta, found)
+            region = None
+        elif region.bound >= bound:
+            certified = region.zeta
+            if method == "region" or found - certified <= tol * (1 + 1e-9):
+                left = 0
+        else:
+            log.info("sampled damping: the region certificate failed (%s)", region.status)
+            region = None
     for _ in range(8):
         if left <= 0:
             break
+        if found - tol <= certified:
+            break                                    # the region proved at least what the boxes would try
         c = certify_box(loop, float(bound), kind="damping", target=found - tol, omega_min=omega_min,
                         max_nodes=left)
         left -= c.nodes
@@ -341,4 +374,6 @@ def sampled_damping(loop: SampledLoop, bound: float = 1.0, *, omega_min: float =
             break
         tol *= 2
     status = "tight" if found - certified <= max(rtol * abs(found), atol) * (1 + 1e-9) else "incomplete"
-    return DampingBound(certified, found, delta, float(bound), omega_min, status, cert, time.perf_counter() - t0)
+    used = "boxes" if cert is not None and (region is None or cert.target >= region.zeta) else "region"
+    return DampingBound(certified, found, delta, float(bound), omega_min, status, cert, time.perf_counter() - t0,
+                        region, used)
