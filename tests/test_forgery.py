@@ -204,6 +204,11 @@ def test_a_full_block_needs_d_times_identity_on_each_side(rng):
     low = float(np.linalg.norm(Dz @ M, 2))
     assert low < 0.99 * mu
     assert not check_upper_certificate(M, s, Scalings(Dz @ Dz, np.eye(3, dtype=complex), None), low * 1.001)
+    # P_z's (0, 0) entry equal to P_w = I's d: only the check of P_z itself can refuse it
+    Dz1 = np.diag([1.0, 0.1, 0.1]).astype(complex)
+    low1 = float(np.linalg.norm(Dz1 @ M, 2))
+    assert low1 < 0.99 * mu
+    assert not check_upper_certificate(M, s, Scalings(Dz1 @ Dz1, np.eye(3, dtype=complex), None), low1 * 1.001)
     Dw = np.diag([10.0, 1.0, 1.0]).astype(complex)
     low2 = float(np.linalg.norm(M @ np.linalg.inv(Dw), 2))
     assert low2 < 0.99 * mu

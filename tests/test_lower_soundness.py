@@ -203,3 +203,24 @@ def test_an_unstructured_singular_witness_is_refused_whatever_its_norms():
     good = mu_lower(M, s)
     assert good.verify()
     assert not dataclasses.replace(good, delta=delta, value=float(sv[0])).verify()
+
+
+def test_mu_lower_returns_zero_when_its_search_hands_back_a_false_witness(monkeypatch):
+    """The search inside mu_lower is not trusted: a candidate whose value was inflated ×3 (its Δ then has
+    block norms 1/(3μ) and I − ΔM is not singular) fails the re-check, and mu_lower falls back to 0."""
+    import mubounds.lower as low
+
+    rng = np.random.default_rng(12)
+    M = rng.standard_normal((4, 4)) + 1j * rng.standard_normal((4, 4))
+    blk = [[1, 1], [-1, 0], [2, 2]]
+    honest = mu_lower(M, blk)
+    assert honest.value > 0 and honest.verify()
+    real = low.lower_bound_point
+
+    def inflated(*args, **kw):
+        pt = real(*args, **kw)
+        return dataclasses.replace(pt, value=pt.value * 3.0)
+
+    monkeypatch.setattr(low, "lower_bound_point", inflated)
+    res = mu_lower(M, blk)
+    assert res.value == 0.0 and "rejected" in res.note and res.verify()
