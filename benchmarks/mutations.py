@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 UPPER_TESTS = ("tests/test_forgery.py", "tests/test_upper.py", "tests/test_structured.py", "tests/test_references.py",
                "tests/test_soundness.py", "tests/test_duality.py")
-LOWER_TESTS = ("tests/test_lower.py", "tests/test_lower_soundness.py", "tests/test_references.py",
+LOWER_TESTS = ("tests/test_forgery.py", "tests/test_lower.py", "tests/test_lower_soundness.py", "tests/test_references.py",
                "tests/test_soundness.py")
 AXIS_TESTS = ("tests/test_axis.py", "tests/test_axis_forgery.py", "tests/test_axis_limits.py", "tests/test_discrete_mu.py")
 BNB_TESTS = ("tests/test_bnb.py", "tests/test_bnb_soundness.py", "tests/test_references.py")
@@ -168,8 +168,8 @@ MUTANTS = (
            "        if np.any(np.asarray(self.upper, float) < np.array([p.value for p in ups]) * (1 - _TIE)):",
            "        if False:", ("tests/test_sweep.py", "tests/test_forgery.py"), "a grid upper bound below its certificate"),
     Mutant("sweep-system-tie", "mubounds/sweep.py",
-           "                if not np.allclose(a, b, rtol=1e-9, atol=1e-12 * max(1.0, float(np.abs(a).max()))):",
-           "                if False:", ("tests/test_sweep.py", "tests/test_forgery.py"),
+           "    return bool(np.allclose(a, b, rtol=1e-9, atol=1e-12 * max(1.0, float(np.abs(a).max()))))",
+           "    return True", ("tests/test_sweep.py", "tests/test_forgery.py"),
            "SweepResult.verify(sys) accepts another system's certificates"),
     # --- sampled-data box certificates ---
     Mutant("sampled-volume", "mubounds/sampled/__init__.py",

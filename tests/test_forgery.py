@@ -237,3 +237,32 @@ def test_g_on_a_complex_block_cannot_lower_the_bound():
     forged = Scalings(np.eye(1, dtype=complex), np.eye(1, dtype=complex), np.array([[-0.99 + 0j]]))
     assert bound_from_scalings(M, forged) < 0.25
     assert not check_upper_certificate(M, as_structure([[1, 1]]), forged, 0.25)
+
+
+def test_forgeries_only_the_finer_checks_refuse():
+    """Each forgery keeps every other claim consistent, so that one check alone can refuse it: a branch and bound
+    whose leaves claim more margin than their certificates (and upper as much lower); a peak branch and bound
+    whose headline is below a tightened point's bound but still above its lower bound; a sweep without lower
+    bounds checked against another system (only the upper points' matrices can tell)."""
+    from mubounds.bnb import bnb_at_peak
+
+    M = crandn(np.random.default_rng(3), 4, 4)
+    blk = [[-1, 0]] * 3 + [[1, 1]]
+    r = mu_bnb(M, blk, rtol=1e-3, max_nodes=30)
+    assert r.verify() and r.leaves and r.upper > r.lower
+    f = 1 + 0.5 * (r.upper / r.lower - 1)          # upper/f stays above lower: only the margins can tell
+    leaves = [dataclasses.replace(lf, margin=lf.margin * f) for lf in r.leaves]
+    forged = dataclasses.replace(r, leaves=leaves, upper=r.upper / f, gap=(r.upper / f) / r.lower - 1)
+    assert not forged.verify()
+
+    np.random.seed(7)
+    sys = control.rss(5, 4, 4)
+    sw = mu_sweep(sys, [[-1, 0]] * 4, np.logspace(-1, 1, 10), executor="serial")
+    pk = bnb_at_peak(sys, [[-1, 0]] * 4, sw, rtol=0.01, max_nodes=200, max_points=2)
+    top = max(p.upper for p in pk.points.values())
+    if top > pk.lower * 1.002:
+        mid = 0.5 * (top + pk.lower)
+        assert not dataclasses.replace(pk, upper=mid, gap=mid / pk.lower - 1).verify()
+
+    a = mu_sweep(_system(), [[-1, 0], [1, 1], [2, 2], [2, 2]], np.logspace(-1, 1, 8), lower=False, executor="serial")
+    assert a.verify(_system()) and not a.verify(_system(4))

@@ -192,3 +192,26 @@ def test_sampled_damping_by_region_verifies_and_forgeries_are_rejected():
     assert not cert.verify(sampled_loop(P, K2, 2))
     with pytest.raises(MuInputError, match="method"):
         sampled_damping(L, 1.0, method="disks")
+
+
+def test_the_model_covers_a_loop_whose_measurement_depends_strongly_on_delta():
+    """D₂₁ large: C₂(δ) moves with δ, so the product of the hold's first-order term with the measurement's
+    (E₁(δ)·S₁(δ)) is the largest part of the remainder; the model must still cover A_cl(δ)."""
+    rng = np.random.default_rng(21)
+    n, m = 3, 2
+    while True:
+        A = rng.standard_normal((n, n))
+        A -= (np.linalg.eigvals(A).real.max() + 0.5) * np.eye(n)
+        B = np.hstack([0.5 * rng.standard_normal((n, m)), rng.standard_normal((n, 1))])
+        C = np.vstack([0.5 * rng.standard_normal((m, n)), rng.standard_normal((1, n))])
+        D = np.zeros((m + 1, m + 1))
+        D[m, :m] = 4.0 * rng.standard_normal(m)
+        P = control.ss(A, B, C, D)
+        K = control.ss([[0.5]], [[1.0]], [[-0.3]], [[-0.6]], dt=0.1)
+        L = sampled_loop(P, K, m)
+        if L.radius(np.zeros(m)) < 0.98:
+            break
+    mdl = circle_model(L, 0.5)
+    worst = max(_residual_norm(mdl, L, 0.5 * rng.uniform(-1, 1, m)) for _ in range(300))
+    corners = max(_residual_norm(mdl, L, 0.5 * np.array(c)) for c in ([1, 1], [1, -1], [-1, 1], [-1, -1]))
+    assert max(worst, corners) <= 1.0

@@ -127,6 +127,11 @@ def test_forged_results_are_rejected():
     assert res.verify(L)
     assert not dataclasses.replace(res, lower=res.upper * 1.2).verify(L)               # claims beyond its boxes
     assert not dataclasses.replace(res, delta=res.delta * 0.5).verify(L)               # a stable "witness"
+    # a stable δ of the same size: only the check that it destabilises can refuse it
+    corners = res.upper * np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], float)
+    stable = [c for c in corners if L.radius(c) < 1.0]
+    assert stable
+    assert not dataclasses.replace(res, delta=stable[0]).verify(L)
     cert = res.certificate
     assert not dataclasses.replace(res, certificate=dataclasses.replace(cert, leaves=cert.leaves[1:])).verify(L)
     # a gap hidden by an overlap: one leaf replaced by a copy of another (same total volume if equal sizes)
@@ -212,3 +217,20 @@ def test_repeated_parameter_block_and_delay_are_certified_soundly():
     L3 = sampled_loop(P, K, 3, computation_delay=0.03)
     d3 = np.array([res.delta[0], res.delta[0], res.delta[1]])
     assert L3.radius(d3) == pytest.approx(L.radius(res.delta), rel=1e-12) and L.radius(res.delta) >= 1.0
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_a_box_just_beyond_the_margin_is_never_proved(seed):
+    """The box of 1.001·α_up holds the checked destabilising δ: no enclosure may prove it. Halved Gershgorin
+    radii or a dropped remainder would, near the boundary (the leaves there are small)."""
+    P, K, L = _loop(seed)
+    res = sampled_stability_margin(L, alpha_max=6.0, method="boxes")
+    assert L.radius(res.delta) >= 1.0
+    for f in (1.001, 1.01):
+        cert = certify_box(L, f * res.upper, max_nodes=3000)
+        assert not cert.proved
+    # and the certified lower end is proved again with a forged, stricter target refused: only re-proving the
+    # leaves can tell (their tiling and the bound are untouched)
+    cert = res.certificate
+    assert res.verify(L)
+    assert not dataclasses.replace(res, certificate=dataclasses.replace(cert, target=0.5 * cert.value)).verify(L)
