@@ -97,7 +97,7 @@ MUTANTS = (
            "    sing = check_singular_witness(M, s, delta, value, tol, scale)\n    if True:",
            LOWER_TESTS, "the scale-free eigenvalue test of the witness skipped"),
     Mutant("lower-unstructured", "mubounds/results.py",
-           "structured = s.contains(delta, tol=1e-8)", "structured = True",
+           "structured = bool(np.all(np.isfinite(delta))) and s.contains(delta, tol=1e-8)", "structured = True",
            LOWER_TESTS, "an unstructured Δ accepted as witness"),
     # --- whole-axis certificates (PeakCertificate.verify) ---
     Mutant("axis-coverage-gap", "mubounds/axis/__init__.py",

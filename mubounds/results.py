@@ -131,10 +131,17 @@ def check_lower_bound(M: np.ndarray, s: BlockStructure, delta: np.ndarray, value
     chk = check_lower_witness(M, s, delta, value, tol)
     if not chk or value == 0.0:
         return chk
-    sing = check_singular_witness(M, s, delta, value, tol, scale)
+    sing = _eigen_singular(M, s, delta, tol, scale)     # structure and norms are checked above, once
     if sing:
         return chk
     return LowerCheck(False, chk.structured, chk.block_norm_error, chk.singularity, sing.reason)
+
+
+def _structure_and_norm(s: BlockStructure, delta: np.ndarray, value: float) -> tuple[bool, float]:
+    """``(structured, err)``: Δ has the block structure (and finite entries), ``err = max_i σ̄(Δ_i)·value − 1``."""
+    delta = np.asarray(delta)
+    structured = bool(np.all(np.isfinite(delta))) and s.contains(delta, tol=1e-8)
+    return structured, float(np.max(s.block_norms(delta)) * value - 1.0)
 
 
 def check_lower_witness(M: np.ndarray, s: BlockStructure, delta: np.ndarray, value: float,
@@ -145,9 +152,8 @@ def check_lower_witness(M: np.ndarray, s: BlockStructure, delta: np.ndarray, val
         return LowerCheck(True, True, 0.0, float("nan"), "")
     if not np.isfinite(value) or value < 0:
         return LowerCheck(False, False, float("nan"), float("nan"), f"invalid value {value!r}")
-    structured = s.contains(delta, tol=1e-8)
+    structured, err = _structure_and_norm(s, delta, value)
     norms = s.block_norms(delta)
-    err = float(np.max(norms) * value - 1.0)
     sing = float(np.linalg.svd(np.eye(s.m) - delta @ M, compute_uv=False)[-1])
     scale = 1.0 + float(np.linalg.norm(M, 2) * np.max(norms))
     ok = structured and err <= tol and sing <= tol * scale
@@ -211,12 +217,18 @@ def check_singular_witness(M: np.ndarray, s: BlockStructure, delta: np.ndarray, 
         return WitnessCheck(True, reason="")
     if not np.isfinite(value) or value < 0:
         return WitnessCheck(False, reason=f"invalid value {value!r}")
-    delta = np.asarray(delta)
-    if not np.all(np.isfinite(delta)) or not s.contains(delta, tol=1e-8):
+    structured, err = _structure_and_norm(s, delta, value)
+    if not structured:
         return WitnessCheck(False, reason="Δ does not have the block structure")
-    err = float(np.max(s.block_norms(delta)) * value - 1.0)
     if err > tol:
         return WitnessCheck(False, reason=f"max block norm·value − 1 = {err:.3g}")
+    return _eigen_singular(M, s, delta, tol, scale)
+
+
+def _eigen_singular(M: np.ndarray, s: BlockStructure, delta: np.ndarray, tol: float, scale=None) -> WitnessCheck:
+    """The scale-free singularity test: ``MΔ``, on ``M`` balanced by the structure's D-scalings, has an
+    eigenvalue within ``tol`` of 1 whose first-order rounding error bound is below ``tol``."""
+    delta = np.asarray(delta)
     scale = balance(M, s) if scale is None else scale
     eig = witness_eigen(balanced(M, scale) @ delta)
     if eig is None:
