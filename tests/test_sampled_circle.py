@@ -11,7 +11,7 @@ import pytest
 from mubounds.errors import MuInputError
 from mubounds.sampled import (certify_circle, circle_model, sampled_loop, sampled_stability_margin)
 
-from test_sampled_robust import _loop
+from test_sampled_robust import _loop, _repeated_loop
 
 
 def _inv_sqrt_factor(x):
@@ -77,19 +77,7 @@ def test_no_dense_sample_of_the_certified_box_is_unstable(seed):
 
 def test_a_repeated_block_is_covered_soundly():
     rng = np.random.default_rng(7)
-    n = 3
-    while True:
-        A = rng.standard_normal((n, n))
-        A -= (np.linalg.eigvals(A).real.max() + 0.7) * np.eye(n)
-        B = np.hstack([0.4 * rng.standard_normal((n, 3)), rng.standard_normal((n, 1))])
-        C = np.vstack([0.4 * rng.standard_normal((3, n)), rng.standard_normal((1, n))])
-        D = np.zeros((4, 4))
-        D[3, :3] = 0.2 * rng.standard_normal(3)
-        P = control.ss(A, B, C, D)
-        K = control.ss([[0.4]], [[1.0]], [[-0.2]], [[-0.3]], dt=0.1)
-        L = sampled_loop(P, K, [2, 1])
-        if L.radius(np.zeros(2)) < 0.97:
-            break
+    P, K, L = _repeated_loop(rng, d21=0.2)
     res = sampled_stability_margin(L, alpha_max=8.0, method="circle")
     assert res.method == "circle" and res.verify(L) and res.lower > 0
     pts = res.lower * rng.uniform(-1, 1, (20000, 2))
@@ -197,20 +185,8 @@ def test_sampled_damping_by_region_verifies_and_forgeries_are_rejected():
 def test_the_model_covers_a_loop_whose_measurement_depends_strongly_on_delta():
     """D₂₁ large: C₂(δ) moves with δ, so the product of the hold's first-order term with the measurement's
     (E₁(δ)·S₁(δ)) is the largest part of the remainder; the model must still cover A_cl(δ)."""
-    rng = np.random.default_rng(21)
-    n, m = 3, 2
-    while True:
-        A = rng.standard_normal((n, n))
-        A -= (np.linalg.eigvals(A).real.max() + 0.5) * np.eye(n)
-        B = np.hstack([0.5 * rng.standard_normal((n, m)), rng.standard_normal((n, 1))])
-        C = np.vstack([0.5 * rng.standard_normal((m, n)), rng.standard_normal((1, n))])
-        D = np.zeros((m + 1, m + 1))
-        D[m, :m] = 4.0 * rng.standard_normal(m)
-        P = control.ss(A, B, C, D)
-        K = control.ss([[0.5]], [[1.0]], [[-0.3]], [[-0.6]], dt=0.1)
-        L = sampled_loop(P, K, m)
-        if L.radius(np.zeros(m)) < 0.98:
-            break
+    P, K, L = _loop(21, d21=4.0, dk=-0.6)
+    m, rng = L.n_params, np.random.default_rng(121)
     mdl = circle_model(L, 0.5)
     worst = max(_residual_norm(mdl, L, 0.5 * rng.uniform(-1, 1, m)) for _ in range(300))
     corners = max(_residual_norm(mdl, L, 0.5 * np.array(c)) for c in ([1, 1], [1, -1], [-1, 1], [-1, -1]))

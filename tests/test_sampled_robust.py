@@ -17,9 +17,10 @@ from mubounds.sampled._enclosure import eigen_model, enclose
 from mubounds.simulation import upper_lft_constant
 
 
-def _loop(seed: int, n: int = 3, m: int = 2, dt: float = 0.1, delay: float = 0.0):
+def _loop(seed: int, n: int = 3, m: int = 2, dt: float = 0.1, delay: float = 0.0, d21: float = 0.3,
+          dk: float = -0.2):
     """A random plant with m real parameters (rank-one each) and a first-order discrete controller, nominally
-    stable at dt."""
+    stable at dt; ``d21`` the size of the measurement's dependence on δ, ``dk`` the controller's feedthrough."""
     rng = np.random.default_rng(seed)
     while True:
         A = rng.standard_normal((n, n))
@@ -27,11 +28,29 @@ def _loop(seed: int, n: int = 3, m: int = 2, dt: float = 0.1, delay: float = 0.0
         B = np.hstack([0.5 * rng.standard_normal((n, m)), rng.standard_normal((n, 1))])
         C = np.vstack([0.5 * rng.standard_normal((m, n)), rng.standard_normal((1, n))])
         D = np.zeros((m + 1, m + 1))
-        D[m, :m] = 0.3 * rng.standard_normal(m)          # D21 ≠ 0: C2 depends on δ too
+        D[m, :m] = d21 * rng.standard_normal(m)          # D21 ≠ 0: C2 depends on δ too
         P = control.ss(A, B, C, D)
-        K = control.ss([[0.5]], [[1.0]], [[-0.3]], [[-0.2]], dt=dt)
+        K = control.ss([[0.5]], [[1.0]], [[-0.3]], [[dk]], dt=dt)
         L = sampled_loop(P, K, m, computation_delay=delay)
         if L.radius(np.zeros(m)) < 0.98:
+            return P, K, L
+
+
+def _repeated_loop(rng, *, d21: float = 0.0, delay: float = 0.0):
+    """A random plant with a repeated real block δ₁I₂ and a scalar δ₂ (three parameter channels), ``d21``
+    the size of the measurement's dependence on them, and a first-order controller at 0.1 s; nominally stable."""
+    n = 3
+    while True:
+        A = rng.standard_normal((n, n))
+        A -= (np.linalg.eigvals(A).real.max() + 0.7) * np.eye(n)
+        B = np.hstack([0.4 * rng.standard_normal((n, 3)), rng.standard_normal((n, 1))])
+        C = np.vstack([0.4 * rng.standard_normal((3, n)), rng.standard_normal((1, n))])
+        D = np.zeros((4, 4))
+        D[3, :3] = d21 * rng.standard_normal(3)
+        P = control.ss(A, B, C, D)
+        K = control.ss([[0.4]], [[1.0]], [[-0.2]], [[-0.3]], dt=0.1)
+        L = sampled_loop(P, K, [2, 1], computation_delay=delay)
+        if L.radius(np.zeros(2)) < 0.97:
             return P, K, L
 
 
@@ -195,17 +214,7 @@ def test_repeated_parameter_block_and_delay_are_certified_soundly():
     """A repeated real block (δ₁ I₂) and a computation delay: the model's remainder holds, the bracket is
     tight and no dense sample of the certified box is unstable."""
     rng = np.random.default_rng(7)
-    n = 3
-    while True:
-        A = rng.standard_normal((n, n))
-        A -= (np.linalg.eigvals(A).real.max() + 0.7) * np.eye(n)
-        B = np.hstack([0.4 * rng.standard_normal((n, 3)), rng.standard_normal((n, 1))])
-        C = np.vstack([0.4 * rng.standard_normal((3, n)), rng.standard_normal((1, n))])
-        P = control.ss(A, B, C, np.zeros((4, 4)))
-        K = control.ss([[0.4]], [[1.0]], [[-0.2]], [[-0.3]], dt=0.1)
-        L = sampled_loop(P, K, [2, 1], computation_delay=0.03)
-        if L.radius(np.zeros(2)) < 0.97:
-            break
+    P, K, L = _repeated_loop(rng, delay=0.03)
     _assert_remainder_holds(L, np.array([0.1, -0.2]), np.array([0.3, 0.2]), rng, 300)
     res = sampled_stability_margin(L, alpha_max=8.0)
     assert res.verify(L)
