@@ -191,3 +191,11 @@ def test_the_model_covers_a_loop_whose_measurement_depends_strongly_on_delta():
     worst = max(_residual_norm(mdl, L, 0.5 * rng.uniform(-1, 1, m)) for _ in range(300))
     corners = max(_residual_norm(mdl, L, 0.5 * np.array(c)) for c in ([1, 1], [1, -1], [-1, 1], [-1, -1]))
     assert max(worst, corners) <= 1.0
+
+
+def test_a_damping_bound_names_what_proved_it():
+    from mubounds.sampled import sampled_damping
+
+    P, K, L = _loop(1)
+    assert sampled_damping(L, 1.0, omega_min=0.5, method="boxes", max_nodes=1).method == "none"
+    assert sampled_damping(L, 1.0, omega_min=0.5, method="region").method == "region"

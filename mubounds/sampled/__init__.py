@@ -374,6 +374,7 @@ def sampled_damping(loop: SampledLoop, bound: float = 1.0, *, omega_min: float =
             break
         tol *= 2
     status = "tight" if found - certified <= max(rtol * abs(found), atol) * (1 + 1e-9) else "incomplete"
-    used = "boxes" if cert is not None and (region is None or cert.target >= region.zeta) else "region"
+    used = ("boxes" if cert is not None and (region is None or cert.target >= region.zeta)
+            else "region" if region is not None else "none")
     return DampingBound(certified, found, delta, float(bound), omega_min, status, cert, time.perf_counter() - t0,
                         region, used)
