@@ -34,7 +34,7 @@ from ._loop import SampledLoop, sampled_loop
 from ._search import mode_damping, worst_damping, worst_radius
 
 __all__ = ["SampledLoop", "sampled_loop", "BoxCertificate", "StabilityMargin", "DampingBound",
-           "CircleModel", "CircleCertificate", "circle_model", "certify_circle", "MARGIN_METHODS",
+           "CircleModel", "CircleCertificate", "circle_model", "certify_circle", "MARGIN_METHODS", "DAMPING_METHODS",
            "DampingRegion", "RegionCertificate", "certify_damping_region", "choose_region",
            "certify_box", "sampled_stability_margin", "sampled_damping", "mode_damping", "worst_radius",
            "worst_damping"]
@@ -319,6 +319,10 @@ class DampingBound:
             and _leaves_prove(loop, c)
 
 
+#: how :func:`sampled_damping` proves its lower end ("auto": the region without computation delay)
+DAMPING_METHODS = ("auto", "region", "boxes")
+
+
 def sampled_damping(loop: SampledLoop, bound: float = 1.0, *, omega_min: float = 1.0, rtol: float = 0.1,
                     atol: float = 0.005, max_nodes: int = 4000, method: str = "auto",
                     time_limit: float | None = None) -> DampingBound:
@@ -333,8 +337,8 @@ def sampled_damping(loop: SampledLoop, bound: float = 1.0, *, omega_min: float =
     only if that left the bracket wider than the tolerance; the better certified value is kept."""
     if not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound >= 0):
         raise MuInputError(f"bound must be a finite number ≥ 0, got {bound!r}")
-    if method not in MARGIN_METHODS and method != "region":
-        raise MuInputError(f"method must be one of ('auto', 'region', 'boxes'), got {method!r}")
+    if method not in DAMPING_METHODS:
+        raise MuInputError(f"method must be one of {DAMPING_METHODS}, got {method!r}")
     if method == "region" and loop.delay != 0.0:
         raise MuInputError(f"method 'region' covers loops without computation delay; this one has {loop.delay:g} s")
     t0 = time.perf_counter()

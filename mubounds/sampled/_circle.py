@@ -48,7 +48,7 @@ import scipy.linalg
 
 from ..axis import mu_peak
 from ..errors import MuInputError, UnstableSystemError
-from ..frequency import check_stable
+from ..frequency import pole_verdicts
 from ._loop import SampledLoop
 
 __all__ = ["CircleModel", "CircleCertificate", "circle_model", "certify_circle", "RANK_TOL", "FP_INFLATION",
@@ -187,11 +187,9 @@ class CircleCertificate:
         if not (self.reference > 0 and self.bound > 0):
             return f"reference {self.reference!r} and bound {self.bound!r} must be positive"
         mdl = circle_model(loop, self.reference, rank_tol=self.rank_tol)
-        try:
-            check_stable(control.ss(mdl.a0, np.zeros((len(mdl.a0), 0)), np.zeros((0, len(mdl.a0))),
-                                    np.zeros((0, 0)), mdl.period), "loop A_cl(0)")
-        except Exception as exc:                                          # noqa: BLE001 — any refusal fails
-            return f"nominal loop: {exc}"
+        p, verdict, _ = pole_verdicts(mdl.a0, mdl.period)
+        if np.any(verdict >= 0):
+            return f"nominal loop: A_cl(0) has an eigenvalue of modulus {np.abs(p).max():.10g} (not Schur)"
         why = self.peak.failure(sys=mdl.system, blk=[list(b) for b in mdl.blk])
         if why:
             return f"peak certificate: {why}"

@@ -36,6 +36,7 @@ from ..errors import MuInputError, UnstableSystemError
 from ..upper import mu_upper
 from ._circle import CERTIFY_ROOM, RANK_TOL, CircleModel, circle_model
 from ._loop import SampledLoop
+from ._search import mode_damping
 
 __all__ = ["DampingRegion", "RegionCertificate", "choose_region", "certify_damping_region"]
 
@@ -43,11 +44,6 @@ log = logging.getLogger(__name__)
 
 #: nominal eigenvalues must lie this far inside U (relative to 1)
 NOMINAL_ROOM = 1e-3
-
-
-def _zeta(z: np.ndarray, period: float) -> np.ndarray:
-    s = np.log(np.asarray(z, complex)) / period
-    return -s.real / np.abs(s)
 
 
 @dataclass(frozen=True)
@@ -83,11 +79,9 @@ class DampingRegion:
         z = ci + ri * np.exp(1j * phi)
         out = z[np.abs(z) >= 1.0]
         lim = omega_min * period
+        # (|ln z| ≥ |arg z| there, so the unit-circle points inside D_in are slower than ω_min too)
         if out.size and np.max(np.abs(np.log(out))) >= lim:
             return "D_in reaches outside the unit disk beyond the exempt slow modes"
-        cross = np.angle(z[np.abs(z) >= 1.0][-1]) if out.size else 0.0
-        if cross >= lim:
-            return "D_in holds unit-circle points faster than ω_min"
         return ""
 
     def zeta(self, period: float, omega_min: float) -> float:
@@ -100,13 +94,13 @@ class DampingRegion:
                 z = c + r * np.exp(1j * ph)
                 if abs(z) >= 1.0 or abs(np.log(z)) < lim:
                     return 2.0                           # outside the region: above any damping
-                return float(_zeta(z, period))
+                return float(mode_damping(np.array([z]), period)[0])
             phi = np.linspace(a, b, 200001)
             z = c + r * np.exp(1j * phi)
             ok = (np.abs(z) < 1.0) & (np.abs(np.log(z)) >= lim)
             if not ok.any():
                 continue
-            vals = np.where(ok, _zeta(np.where(ok, z, 0.5), period), np.inf)
+            vals = np.where(ok, mode_damping(np.where(ok, z, 0.5), period), np.inf)
             k = int(np.argmin(vals))
             lo, hi = phi[max(k - 1, 0)], phi[min(k + 1, phi.size - 1)]
             res = scipy.optimize.minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-12})
