@@ -239,6 +239,22 @@ def test_g_on_a_complex_block_cannot_lower_the_bound():
     assert not check_upper_certificate(M, as_structure([[1, 1]]), forged, 0.25)
 
 
+def test_a_leaf_relabelled_far_is_refused_by_its_recomputed_margin():
+    """A ``"far"`` leaf needs no solve: its margin is its box's distance to the origin. A safe leaf that touches
+    the origin relabelled far, its claimed margin kept: every other claim is unchanged, and only comparing the
+    claimed margin with the recomputed distance (0) can refuse it."""
+    M = crandn(np.random.default_rng(3), 4, 4)
+    blk = [[-1, 0]] * 3 + [[1, 1]]
+    r = mu_bnb(M, blk, rtol=1e-3, max_nodes=30)
+    assert r.verify() and r.leaves
+    near = [i for i, lf in enumerate(r.leaves) if lf.box.distance == 0.0]
+    assert near
+    leaves = list(r.leaves)
+    leaves[near[0]] = dataclasses.replace(leaves[near[0]], kind="far", bound=None)
+    chk = dataclasses.replace(r, leaves=tuple(leaves)).verify()
+    assert not chk and "margin not certified" in chk.reason
+
+
 def test_forgeries_only_the_finer_checks_refuse():
     """Each forgery keeps every other claim consistent, so that one check alone can refuse it: a branch and bound
     whose leaves claim more margin than their certificates (and upper as much lower); a peak branch and bound

@@ -135,6 +135,32 @@ def test_the_residual_test_alone_is_vacuous_and_check_lower_bound_is_not():
     assert not forged.verify()
 
 
+def test_an_off_diagonal_delta_on_a_balanced_matrix_is_refused_by_the_structure_check_alone():
+    """``M = [[0, 1], [1, 0]]`` with two complex scalars is balanced (D = I) and has ``μ = 1``; the unstructured
+    ``Δ = [[0, 1], [0, 0]]`` makes ``I − MΔ`` singular with zero diagonal blocks, so only the structure check can
+    refuse the claim ``μ ≥ 100``."""
+    s = as_structure([[1, 1], [1, 1]])
+    M = np.array([[0, 1], [1, 0]], complex)
+    delta = np.array([[0, 1], [0, 0]], complex)
+    assert _independent_singularity(M, delta) < 1e-12
+    chk = check_lower_bound(M, s, delta, 100.0)
+    assert not chk and not chk.structured
+    assert not LowerBound(100.0, delta, "forged", s, M).verify()
+
+
+def test_a_near_witness_on_an_unbalanced_matrix_is_refused_by_the_eigenvalue_test():
+    """``M = [[0, 1e4], [1e-4·1, 0]]`` with two complex scalars: ``μ = 1``. ``Δ = 0.999·I`` leaves ``MΔ`` an
+    eigenvalue 0.999 (``I − MΔ`` not singular), but ``σ_min(I − ΔM) ≈ 2e-7`` passes the residual test at the
+    scale ``1 + ‖M‖‖Δ‖ ≈ 1e4``: the eigenvalue test at its own tolerance must refuse the claim ``μ ≥ 1/0.999``."""
+    s = as_structure([[1, 1], [1, 1]])
+    M = np.array([[0, 1e4], [1e-4, 0]], complex)
+    delta = 0.999 * np.eye(2, dtype=complex)
+    assert check_lower_witness(M, s, delta, 1 / 0.999)
+    assert abs(_independent_singularity(M, delta) - 1e-3) < 1e-9
+    assert not check_lower_bound(M, s, delta, 1 / 0.999)
+    assert not LowerBound(1 / 0.999, delta, "forged", s, M).verify()
+
+
 def test_every_mu_lower_result_passes_the_scale_free_check():
     # before the fix the mixed stack returned 2.5e-16 "bounds" whose Δ ~ 4e15 passed only the residual test
     blk = [[-3, 0], [1, 1]]

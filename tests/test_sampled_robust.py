@@ -113,6 +113,46 @@ def test_eigenvalues_stay_in_their_enclosure():
             assert mode_damping(lam, L.period).min() >= zmin - 1e-12
 
 
+def _in_union(z, e) -> bool:
+    """``z`` lies in ``∪_i (Z_i ⊕ disc(ρ_i))``: a zonotope of one generator is a segment, so the distance is a
+    projection (the families below have one parameter or none)."""
+    g = e.gen[0] if e.gen.shape[0] else np.zeros_like(e.lam)
+    t = np.clip(np.real((z - e.lam) * np.conj(g)) / np.maximum(np.abs(g) ** 2, 1e-300), -1.0, 1.0)
+    return bool(np.any(np.abs(z - e.lam - t * g) <= e.rho * (1 + 1e-9)))
+
+
+def test_gershgorin_enclosures_of_a_tight_family_hold_its_eigenvalues():
+    """``diag(0.3, −0.3) + δ·h[[0, 1], [1, 0]]``, ``|δ| ≤ 1``: eigenvalues ``±√(0.09 + δ²h²)``, which reach the
+    discs' edge (radius h about ±0.3 with D = I; ``ρ₁ρ₂ = h²`` with any diagonal D). Every enclosure returned
+    must hold them: a disc of half the radius misses ``0.3 + 0.25`` by 0.03."""
+    from mubounds.sampled._taylor import Taylor
+
+    h = 0.5
+    mdl = Taylor(np.diag([0.3, -0.3]).astype(complex), np.array([[[0, 1], [1, 0]]], complex), np.array([h]),
+                 np.zeros((2, 2)))
+    encs = enclose(mdl, room=np.array([0.2, 0.2]))
+    assert len(encs) >= 2
+    for d in np.linspace(-1, 1, 41):
+        lam = np.linalg.eigvals(np.diag([0.3, -0.3]) + d * h * np.array([[0, 1], [1, 0]]))
+        for e in encs:
+            assert all(_in_union(z, e) for z in lam), (d, e.rho)
+
+
+def test_enclosures_hold_the_remainder():
+    """No parameter, only a remainder ``|R_ij| ≤ 0.4`` off the diagonal: the family holds
+    ``diag(0.3, −0.3) + 0.4[[0, 1], [1, 0]]`` with eigenvalues ±0.5, which only the remainder's discs reach."""
+    from mubounds.sampled._taylor import Taylor
+
+    rem = 0.4 * np.array([[0.0, 1.0], [1.0, 0.0]])
+    mdl = Taylor(np.diag([0.3, -0.3]).astype(complex), np.zeros((0, 2, 2), complex), np.zeros(0), rem)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        R = rem * rng.choice([-1.0, 1.0], (2, 2)) * rng.uniform(0.5, 1.0, (2, 2))
+        lam = np.linalg.eigvals(np.diag([0.3, -0.3]) + R)
+        for e in enclose(mdl, room=np.array([0.2, 0.2])):
+            assert all(_in_union(z, e) for z in lam), (R, e.rho)
+
+
 @pytest.mark.parametrize("seed", [0, 3])
 def test_stability_bracket_is_sound_and_tight(seed):
     P, K, L = _loop(seed)
