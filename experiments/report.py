@@ -416,9 +416,9 @@ def _flies(doc: Doc, sd: dict) -> None:
           "the box scaled by 1/m), or by branch and bound on boxes where that proves more; its upper end is a "
           "destabilising δ whose loop was checked. ζ is the "
           "least damping of the modes above 1 rad/s over the box, found (checked δ) and certified where proved: "
-          "the same LFT's μ bound on the boundary arcs of a union of two disks (one about z = 1 for the slow "
-          "modes, one inside the unit disk for the others) keeps every eigenvalue of every δ inside it, and "
-          "the certified ζ is the least damping of that region's points above 1 rad/s. "
+          "the same LFT's μ bound on the boundary arcs of a union of disks centred on the real axis (each inside "
+          "the region of damping above a target, one about z = 1 for the slow modes) keeps every eigenvalue of "
+          "every δ inside it, and the certified ζ is the least damping of that region's points above 1 rad/s. "
           "The no_delay case is a loop without the digital implementation's delay, analysed with the hold "
           "only as it would fly.")
     rows = []

@@ -3,7 +3,7 @@ r"""The loop that flies: the stored controllers' 20 Hz sampled-data loops over t
 For each (case, controller): the robust-stability margin bracket ``lower ≤ α* ≤ upper`` (``upper`` with its
 destabilising δ, checked; ``lower`` certified for every δ of its box: the unit-circle μ test of
 :func:`mubounds.sampled.certify_circle`, or the branch and bound where that is tighter), the least damping of the modes above
-1 rad/s over the box (found, with its δ; certified lower bound: the eigenvalues kept in a union of two disks,
+1 rad/s over the box (found, with its δ; certified lower bound: the eigenvalues kept in a union of disks,
 :func:`mubounds.sampled.certify_damping_region`, or the boxes where that proves more), for the default discretisation (Tustin) and
 the guide's reading (olsim with its all-pass, plus the hold); then, in one table, the found worst damping and
 radius for every discretisation and both readings. ``python -m experiments.sampled_data --out results``

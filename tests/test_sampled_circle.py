@@ -142,9 +142,9 @@ def test_a_target_inside_the_bracket_gets_the_finer_covering_and_stays_sound():
         sampled_stability_margin(L, target=-1.0)
 
 
-# --- robust damping: the eigenvalues kept in a union of two disks (mubounds.sampled._region) ---
+# --- robust damping: the eigenvalues kept in a union of disks (mubounds.sampled._region) ---
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("seed", [0, 2, 3])          # seed 1: the forgery test below
 def test_no_dense_sample_of_the_damping_box_is_below_the_certified_damping(seed):
     from mubounds.sampled import certify_damping_region, mode_damping, worst_damping
 
@@ -172,14 +172,71 @@ def test_sampled_damping_by_region_verifies_and_forgeries_are_rejected():
     assert not dataclasses.replace(res, certified=res.certified + 0.01).verify(L)
     assert not cert.__class__.verify(dataclasses.replace(cert, zeta=cert.zeta * 1.05), L)
     assert not dataclasses.replace(cert, bound=cert.bound * 1.5).verify(L)
-    (co, ro), (ci, ri) = cert.region.outer, cert.region.inner
-    moved = DampingRegion((co, ro * 1.01), (ci, ri))                 # another region, the same arc certificates
+    (c0, r0), rest = cert.region.disks[0], cert.region.disks[1:]
+    moved = DampingRegion(((c0, r0 * 1.01),) + rest)                 # another region, the same arc certificates
     assert not dataclasses.replace(cert, region=moved).verify(L)
     assert not dataclasses.replace(cert, peaks=cert.peaks[::-1]).verify(L)
     K2 = control.ss(K.A, K.B, K.C, 1.3 * K.D, dt=K.dt)
     assert not cert.verify(sampled_loop(P, K2, 2))
     with pytest.raises(MuInputError, match="method"):
         sampled_damping(L, 1.0, method="disks")
+
+
+def test_the_arcs_of_a_union_of_disks_are_its_boundary():
+    """Every point of each arc lies on no other open disk, and dense points of ∂U (points of the circles outside
+    the other disks, found by sampling) lie on an arc; two disks cross where the closed form says."""
+    from mubounds.sampled import DampingRegion
+
+    reg = DampingRegion(((0.1, 0.8), (0.7, 0.3), (0.95, 0.1), (1.0, 0.05)))
+    arcs = reg.arcs()
+    c, r = np.array(reg.disks).T
+    for ci, ri, a, b in arcs:
+        z = ci + ri * np.exp(1j * np.linspace(a, b, 500))
+        inside = np.abs(z[:, None] - c[None, :]) < r[None, :] - 1e-6       # the ends are widened by 1e-7 rad
+        assert not inside.any()
+    for i, (ci, ri) in enumerate(reg.disks):
+        phi = np.linspace(0, np.pi, 3001)
+        z = ci + ri * np.exp(1j * phi)
+        others = [j for j in range(len(c)) if j != i]
+        free = ~(np.abs(z[:, None] - c[others][None, :]) < r[others][None, :]).any(axis=1)
+        mine = [(a, b) for cj, rj, a, b in arcs if (cj, rj) == (ci, ri)]
+        for ph in phi[free]:
+            assert mine and mine[0][0] <= ph <= mine[0][1]
+    # two disks: the crossing point x = (ρ₀² − ρ₁² − c₀² + c₁²) / (2(c₁ − c₀))
+    two = DampingRegion(((0.0, 0.8), (0.9, 0.2)))
+    (c0, r0, a0, b0), (c1, r1, a1, b1) = two.arcs()
+    x = (0.8 ** 2 - 0.2 ** 2 + 0.9 ** 2) / (2 * 0.9)
+    assert (c0 + r0 * np.exp(1j * a0)).real == pytest.approx(x, abs=1e-6) and b0 == pytest.approx(np.pi)
+    assert (c1 + r1 * np.exp(1j * b1)).real == pytest.approx(x, abs=1e-6) and a1 == 0.0
+
+
+@pytest.mark.parametrize("zt", [0.05, 0.12, 0.3])
+def test_the_region_for_a_target_lies_in_the_target_damping_and_zeta_bounds_every_point(zt):
+    """``region_for(ζ_t)`` builds disks inside ``S(ζ_t) ∪ E``: its ζ_U is ζ_t up to the disks' margin, and no
+    point of U outside E (dense samples) has a damping below ζ_U."""
+    from mubounds.sampled._region import region_for
+    from mubounds.sampled import mode_damping
+
+    T, wmin = 0.05, 1.0
+    lam = np.array([0.5, 0.9 + 0.05j, 0.9 - 0.05j, -0.3])
+    reg = region_for(zt, T, wmin, lam)
+    assert reg is not None and reg.contains(lam)
+    zu = reg.zeta(T, wmin)
+    assert zt * (1 - 2e-2) <= zu <= zt * (1 + 5e-2)
+    rng = np.random.default_rng(int(zt * 100))
+    z = rng.uniform(-1.1, 1.1, 200000) + 1j * rng.uniform(0, 1.1, 200000)
+    z = z[np.array([reg.contains(np.array([w])) for w in z[:20000]] + [False] * (z.size - 20000))]
+    z = z[np.abs(np.log(z)) >= wmin * T]
+    assert z.size > 1000 and mode_damping(z, T).min() >= zu - 1e-12
+
+
+def test_a_region_refuses_malformed_disks():
+    from mubounds.sampled import DampingRegion
+
+    assert DampingRegion(((0.0, -1.0),)).failure(0.05, 1.0)
+    assert DampingRegion(()).failure(0.05, 1.0)
+    assert DampingRegion(((0.0, np.inf),)).failure(0.05, 1.0)
+    assert not DampingRegion(((0.0, 0.5), (0.9, 0.2))).failure(0.05, 1.0)
 
 
 def test_the_model_covers_a_loop_whose_measurement_depends_strongly_on_delta():

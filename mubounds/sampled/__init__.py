@@ -333,7 +333,7 @@ def sampled_damping(loop: SampledLoop, bound: float = 1.0, *, omega_min: float =
     ``ζ_found − tol`` (tol ``max(rtol·|ζ_found|, atol)``, then doubled while it fails) that
     :func:`certify_box` proves with kind "damping" (``max_nodes`` boxes in all); method "region" (and "auto",
     for loops without computation delay, first): :func:`certify_damping_region` on the whole box, the
-    eigenvalues kept in a union of two disks (``time_limit`` seconds per arc), then the boxes (method "auto")
+    eigenvalues kept in a union of disks (``time_limit`` seconds per arc), then the boxes (method "auto")
     only if that left the bracket wider than the tolerance; the better certified value is kept."""
     if not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound >= 0):
         raise MuInputError(f"bound must be a finite number ≥ 0, got {bound!r}")
@@ -348,7 +348,8 @@ def sampled_damping(loop: SampledLoop, bound: float = 1.0, *, omega_min: float =
     cert, certified, left = None, -math.inf, max_nodes
     region = None
     if method in ("auto", "region") and loop.delay == 0.0 and bound > 0:
-        region = certify_damping_region(loop, float(bound) * (1 + 2 * CERTIFY_ROOM), omega_min, time_limit=time_limit)
+        region = certify_damping_region(loop, float(bound) * (1 + 2 * CERTIFY_ROOM), omega_min, zeta_max=found,
+                                        time_limit=time_limit)
         if region.bound >= bound and region.zeta > found:
             # a lower bound above a checked value: the certificate is false, whatever produced it
             log.error("sampled damping: the region certifies ζ ≥ %.6g but δ = %s has ζ = %.6g; discarded",
