@@ -256,3 +256,30 @@ def test_a_damping_bound_names_what_proved_it():
     P, K, L = _loop(1)
     assert sampled_damping(L, 1.0, omega_min=0.5, method="boxes", max_nodes=1).method == "none"
     assert sampled_damping(L, 1.0, omega_min=0.5, method="region").method == "region"
+
+
+@pytest.mark.slow
+def test_no_dense_sample_of_the_shuttle_box_is_unstable_or_below_the_certified_damping():
+    """The issue's check on the shuttle (k_x, original case, Tustin at 20 Hz, olsim with its all-pass plus the
+    hold): the unit aero box certified stable (circle) and damped (region); 20 000 random δ and the 512 corners
+    are all Schur stable with every mode above 1 rad/s at ζ ≥ ζ_cert, inside the region."""
+    import itertools
+
+    from mubounds.sampled import certify_circle, certify_damping_region, mode_damping, worst_damping
+    from shuttle.controllers import load_controller
+    from shuttle.implementation import implemented_loop
+
+    L = implemented_loop(load_controller("k_x"), "original")
+    circ = certify_circle(L, 1.0)
+    assert circ.verify(L) and circ.bound >= 1.0 / (1 + 1e-5)
+    _, found = worst_damping(L, 1.0, 1.0)
+    reg = certify_damping_region(L, 1.0, 1.0, zeta_max=found)
+    assert reg.verify(L) and reg.bound >= 1.0 / (1 + 1e-5) and 0 < reg.zeta <= found
+    rng = np.random.default_rng(2026)
+    pts = np.vstack([rng.uniform(-1, 1, (20000, 9)), np.array(list(itertools.product((-1.0, 1.0), repeat=9)))])
+    pts *= min(circ.bound, reg.bound)
+    for chunk in np.array_split(pts, 40):
+        lam = np.linalg.eigvals(np.stack([L.matrix(d) for d in chunk]))
+        assert np.abs(lam).max() < 1.0
+        assert mode_damping(lam.ravel(), L.period, 1.0).min() >= reg.zeta
+        assert reg.region.contains(lam.ravel())
