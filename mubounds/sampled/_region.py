@@ -54,6 +54,8 @@ log = logging.getLogger(__name__)
 NOMINAL_ROOM = 1e-3
 #: each disk's radius is this fraction of its centre's distance to the boundary of ``S(ζ_t) ∪ E``
 DISK_MARGIN = 0.999
+#: points per arc for ranking candidate regions by ζ_U (the certificate's ζ_U uses the full 2·10⁵)
+RANK_POINTS = 2001
 #: radians added at each end of an arc (see :meth:`DampingRegion.arcs`)
 ARC_PAD = 1e-7
 #: the pointwise μ bound a region's sample points must stay below (room for the covering's carving)
@@ -104,9 +106,9 @@ class DampingRegion:
             return "every disk needs a finite centre and a radius > 0"
         return ""
 
-    def zeta(self, period: float, omega_min: float) -> float:
-        """``ζ_U`` (module docstring): the least damping on the arcs of ``∂U`` outside E, on 2·10⁵ points per
-        arc refined by a bounded scalar minimisation about the least."""
+    def zeta(self, period: float, omega_min: float, points: int = 200001) -> float:
+        """``ζ_U`` (module docstring): the least damping on the arcs of ``∂U`` outside E, on ``points`` points
+        per arc refined by a bounded scalar minimisation about the least."""
         best = np.inf
         lim = omega_min * period
 
@@ -115,7 +117,7 @@ class DampingRegion:
             return 2.0 if abs(np.log(z)) < lim else float(mode_damping(np.array([z]), period)[0])
 
         for c, r, a, b in self.arcs():
-            phi = np.linspace(a, b, 200001)
+            phi = np.linspace(a, b, points)
             z = c + r * np.exp(1j * phi)
             with np.errstate(divide="ignore"):
                 ok = np.abs(np.log(z)) >= lim
@@ -145,7 +147,7 @@ def _point_mu(mdl: CircleModel, z: complex) -> float:
     return float(mu_upper(M, [list(b) for b in mdl.blk], rtol=1e-2).value)
 
 
-def _boundary_points(zeta_t: float, period: float, omega_min: float, n: int = 20000) -> np.ndarray:
+def _boundary_points(zeta_t: float, period: float, omega_min: float, n: int = 4000) -> np.ndarray:
     """Points of the boundary of ``S(ζ_t) ∪ E`` in the closed upper half-plane: the spiral of damping ``ζ_t``
     from ``|s| = ω_min`` to the negative real axis, and the arc of ``∂E`` where ``ζ < ζ_t``."""
     c = np.sqrt(1.0 - zeta_t ** 2)
@@ -163,7 +165,7 @@ def region_for(zeta_t: float, period: float, omega_min: float, lam: np.ndarray, 
     eigenvalue still outside, the disk holding it deepest; None when some eigenvalue fits in no disk."""
     bnd = _boundary_points(zeta_t, period, omega_min)
     left = -float(np.exp(-zeta_t * np.pi / np.sqrt(1.0 - zeta_t ** 2)))
-    grid = np.linspace(left, 1.0, 2001)[1:]
+    grid = np.linspace(left, 1.0, 1001)[1:]
 
     def radius(c):
         return DISK_MARGIN * np.abs(bnd[None, :] - np.atleast_1d(c)[:, None]).min(axis=1)
@@ -227,7 +229,7 @@ def _two_disk_regions(lam: np.ndarray, period: float, omega_min: float):
             for ri in (0.04, 0.045, 0.05, 0.055):
                 reg = DampingRegion((((xl + xr) / 2, (xr - xl) / 2), (1.0 - di, ri)))
                 if len(reg.arcs()) == 2 and reg.contains(lam, NOMINAL_ROOM):
-                    cands.append((reg.zeta(period, omega_min), reg))
+                    cands.append((reg.zeta(period, omega_min, RANK_POINTS), reg))
     return [reg for _, reg in sorted(cands, key=lambda t: -t[0])]
 
 
@@ -245,7 +247,8 @@ def choose_region(loop: SampledLoop, mdl: CircleModel, omega_min: float, *, zeta
     zeta_max = min(float(zeta_max), 0.99)
     cands = [region_for(f * zeta_max, T, omega_min, lam) for f in TARGET_FRACTIONS if f * zeta_max > 0]
     cands = [reg for reg in cands if reg is not None] + _two_disk_regions(lam, T, omega_min)
-    ranked = sorted(((reg.zeta(T, omega_min), i, reg) for i, reg in enumerate(cands)), key=lambda t: (-t[0], t[1]))
+    ranked = sorted(((reg.zeta(T, omega_min, RANK_POINTS), i, reg) for i, reg in enumerate(cands)),
+                    key=lambda t: (-t[0], t[1]))
     least = (1.0, None)
     for zu, _, reg in ranked:
         if zu >= below:
