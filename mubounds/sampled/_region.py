@@ -218,10 +218,10 @@ TARGET_FRACTIONS = (0.99, 0.97, 0.95, 0.94, 0.93, 0.92, 0.915, 0.91, 0.905, 0.9,
                     0.1, 0.05, 0.02)
 
 
-def _two_disk_regions(lam: np.ndarray, period: float, omega_min: float):
+def _two_disk_regions(lam: np.ndarray) -> list:
     """The fallback family: one disk from left of the leftmost eigenvalue to ``x_r < 1`` and one about z = 1
-    (a grid of both), those holding ``lam``, by decreasing ``ζ_U``: for loops whose eigenvalues move so far
-    that the spiral family's corners near z = 1 are too close to them."""
+    (a grid of both), those holding ``lam``: for loops whose eigenvalues move so far that the spiral family's
+    corners near z = 1 are too close to them."""
     xl = max(float(lam.real.min()) - 0.1, -0.99)
     cands = []
     for xr in (0.975, 0.98, 0.985, 0.99, 0.995):
@@ -229,8 +229,8 @@ def _two_disk_regions(lam: np.ndarray, period: float, omega_min: float):
             for ri in (0.04, 0.045, 0.05, 0.055):
                 reg = DampingRegion((((xl + xr) / 2, (xr - xl) / 2), (1.0 - di, ri)))
                 if len(reg.arcs()) == 2 and reg.contains(lam, NOMINAL_ROOM):
-                    cands.append((reg.zeta(period, omega_min, RANK_POINTS), reg))
-    return [reg for _, reg in sorted(cands, key=lambda t: -t[0])]
+                    cands.append(reg)
+    return cands
 
 
 def choose_region(loop: SampledLoop, mdl: CircleModel, omega_min: float, *, zeta_max: float | None = None,
@@ -246,7 +246,7 @@ def choose_region(loop: SampledLoop, mdl: CircleModel, omega_min: float, *, zeta
         zeta_max = float(np.min(mode_damping(lam, T, omega_min), initial=1.0))
     zeta_max = min(float(zeta_max), 0.99)
     cands = [region_for(f * zeta_max, T, omega_min, lam) for f in TARGET_FRACTIONS if f * zeta_max > 0]
-    cands = [reg for reg in cands if reg is not None] + _two_disk_regions(lam, T, omega_min)
+    cands = [reg for reg in cands if reg is not None] + _two_disk_regions(lam)
     ranked = sorted(((reg.zeta(T, omega_min, RANK_POINTS), i, reg) for i, reg in enumerate(cands)),
                     key=lambda t: (-t[0], t[1]))
     least = (1.0, None)
