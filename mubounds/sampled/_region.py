@@ -64,11 +64,9 @@ SCORE_MAX = 0.9
 
 @dataclass(frozen=True)
 class DampingRegion:
-    """``U = ∪_i D(c_i, ρ_i)``: ``disks = ((c, ρ), …)``, open disks centred on the real axis; ``target`` the
-    damping it was built for (:func:`region_for`; descriptive, the certificate uses :meth:`zeta`)."""
+    """``U = ∪_i D(c_i, ρ_i)``: ``disks = ((c, ρ), …)``, open disks centred on the real axis."""
 
     disks: tuple
-    target: float = float("nan")
 
     def arcs(self) -> tuple:
         """``((c, ρ, φ_a, φ_b), …)``: per circle, its upper-half arc outside every other open disk (circles
@@ -191,7 +189,7 @@ def region_for(zeta_t: float, period: float, omega_min: float, lam: np.ndarray, 
         if depth[k] <= room:
             return None
         disks.append((float(grid[k]), float(rad[k])))
-    return DampingRegion(tuple(sorted(disks)), float(zeta_t))
+    return DampingRegion(tuple(sorted(disks)))
 
 
 def _score(mdl: CircleModel, region: DampingRegion, lam: np.ndarray, score_max: float, interior: int = 3) -> float:
